@@ -1,0 +1,515 @@
+//! Analytic inverse kinematics of ortho-parallel arms with a spherical wrist (OPW).
+//!
+//! The closed form is that of Brandstötter, Angerer and Hofbaur, "An analytical solution of the
+//! inverse kinematics problem of industrial serial manipulators with an ortho-parallel basis and a
+//! spherical wrist" (2014). Its FK, in the OPW frames, is
+//! `Rz(t1) T(a1, b, c1) Ry(t2) T(0, 0, c2) Ry(t3) T(a2, 0, c3) Rz(t4) Ry(t5) Rz(t6) T(0, 0, c4)`.
+//!
+//! [`OpwSolver::from_chain`] derives the parameters, per-joint signs and offsets
+//! (`t = sign * q + offset`), the OPW base frame and the tip correction from the URDF geometry at
+//! `q = 0`, then verifies the derivation by comparing both FKs at random joint vectors. A robot
+//! that fails is not OPW, and the numerical solver serves instead.
+
+use crate::config::{Config, Elbow, Shoulder, Wrist};
+use crate::fk::Chain;
+use nalgebra::{Matrix3, Vector3};
+use ps_model::{JointKind, Pose, Robot};
+use std::f64::consts::PI;
+
+const TWO_PI: f64 = 2.0 * PI;
+
+/// The seven OPW lengths (m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OpwParameters {
+    pub a1: f64,
+    pub a2: f64,
+    pub b: f64,
+    pub c1: f64,
+    pub c2: f64,
+    pub c3: f64,
+    pub c4: f64,
+}
+
+/// Which degenerate geometry a solution sits at (several can hold at once).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Singularity {
+    /// Axes 4 and 6 aligned (t5 = 0 or pi): only t4 + t6 (or t4 - t6) is determined; t4 is taken
+    /// from the seed.
+    pub wrist: bool,
+    /// Wrist centre on axis 1: t1 is free and taken from the seed.
+    pub shoulder: bool,
+    /// Arm fully stretched or folded: the two elbow branches coincide.
+    pub elbow: bool,
+}
+
+impl Singularity {
+    pub fn any(&self) -> bool {
+        self.wrist || self.shoulder || self.elbow
+    }
+    pub fn describe(&self) -> String {
+        let mut v = Vec::new();
+        if self.wrist {
+            v.push("wrist");
+        }
+        if self.shoulder {
+            v.push("shoulder");
+        }
+        if self.elbow {
+            v.push("elbow");
+        }
+        v.join("+")
+    }
+}
+
+/// One IK solution: joint values (rad) within limits, its configuration, singularity flags.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkSolution {
+    pub q: [f64; 6],
+    pub config: Config,
+    pub singularity: Singularity,
+}
+
+/// Up to eight solutions, in a fixed order (shoulder, elbow, wrist as in [`Config::index`]).
+#[derive(Clone, Copy, Debug)]
+pub struct IkSolutions {
+    pub len: usize,
+    pub items: [IkSolution; 8],
+}
+
+impl Default for IkSolutions {
+    fn default() -> Self {
+        IkSolutions {
+            len: 0,
+            items: [IkSolution { q: [0.0; 6], config: Config::from_index(0), singularity: Singularity::default() }; 8],
+        }
+    }
+}
+
+impl IkSolutions {
+    pub fn as_slice(&self) -> &[IkSolution] {
+        &self.items[..self.len]
+    }
+}
+
+/// Why one configuration has no solution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum IkFailure {
+    /// The pose is out of reach for this configuration.
+    Unreachable,
+    /// The solution exists but axis `axis` (0-based) at `value` (rad, nearest turn) violates its limit.
+    JointLimit { axis: usize, value: f64 },
+}
+
+/// Why a robot is not treated as OPW.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NotOpw(pub String);
+
+/// Analytic IK for one OPW robot; immutable, shared by threads.
+#[derive(Clone, Debug)]
+pub struct OpwSolver {
+    pub params: OpwParameters,
+    /// `t_opw = sign * q + offset`
+    pub sign: [f64; 6],
+    pub offset: [f64; 6],
+    /// OPW base frame in the robot base frame.
+    pub opw_base_in_base: Pose,
+    /// The URDF tip frame in the OPW flange frame.
+    pub tip_in_opw_flange: Pose,
+    pub lower: [f64; 6],
+    pub upper: [f64; 6],
+    base_in_opw_base: Pose,
+    opw_flange_in_tip: Pose,
+    /// atan2(a2, c3) and sqrt(a2² + c3²)
+    phi3: f64,
+    k: f64,
+}
+
+/// Tolerance on the derived geometry (m or unit-vector components).
+const GEOMETRY_TOL: f64 = 1e-7;
+/// Below this, sin(t5) counts as zero (wrist singular).
+const WRIST_SINGULAR: f64 = 1e-10;
+/// acos arguments within this of +-1 count as the stretched/folded elbow.
+const ELBOW_SINGULAR: f64 = 1e-12;
+/// acos arguments beyond +-(1 + this) are out of reach.
+const REACH_TOL: f64 = 1e-10;
+
+impl OpwSolver {
+    /// Derives the OPW model of `robot`, or says why it is not an OPW arm.
+    pub fn from_robot(robot: &Robot) -> Result<OpwSolver, NotOpw> {
+        Self::from_chain(&Chain::new(robot), robot)
+    }
+
+    pub fn from_chain(chain: &Chain, robot: &Robot) -> Result<OpwSolver, NotOpw> {
+        if chain.dof() != 6 || robot.joints.iter().any(|j| j.kind != JointKind::Revolute) {
+            return Err(NotOpw(format!("OPW needs 6 revolute joints, the chain has {} joints", chain.dof())));
+        }
+        let mut bodies = [Pose::IDENTITY; 7];
+        chain.body_poses(&[0.0; 6], &mut bodies);
+        let p = |k: usize| bodies[k].translation;
+        let u = |k: usize| bodies[k].rotation * chain.joints[k - 1].axis.vector();
+        let z = u(1);
+        let origin = p(1);
+        let u2 = u(2);
+        if u2.dot(&z).abs() > GEOMETRY_TOL {
+            return Err(NotOpw("axis 2 is not perpendicular to axis 1".into()));
+        }
+        let mut y = u2.normalize();
+        let mut x = y.cross(&z);
+        let mut a1 = (p(2) - origin).dot(&x);
+        if a1 < 0.0 {
+            y = -y;
+            x = -x;
+            a1 = -a1;
+        }
+        let c1 = (p(2) - origin).dot(&z);
+        let mut sign = [1.0; 6];
+        let mut offset = [0.0; 6];
+        sign[1] = u2.dot(&y).signum();
+        let u3 = u(3);
+        if u3.cross(&y).norm() > GEOMETRY_TOL {
+            return Err(NotOpw("axes 2 and 3 are not parallel".into()));
+        }
+        sign[2] = u3.dot(&y).signum();
+        let d23 = p(3) - p(2);
+        let (dx, dz) = (d23.dot(&x), d23.dot(&z));
+        let c2 = dx.hypot(dz);
+        let t2_0 = dx.atan2(dz);
+        offset[1] = t2_0;
+
+        // Wrist centre: where axes 4 and 5 meet; axis 6 must pass through it too.
+        let (u4, u5, u6) = (u(4), u(5), u(6));
+        let w = closest_point_between_lines(&p(4), &u4, &p(5), &u5)
+            .ok_or_else(|| NotOpw("axes 4 and 5 are parallel".into()))?;
+        for (k, uk) in [(4, u4), (5, u5), (6, u6)] {
+            let d = (w - p(k)) - uk * (w - p(k)).dot(&uk);
+            if d.norm() > GEOMETRY_TOL {
+                return Err(NotOpw(format!("axis {k} misses the wrist centre by {:.3e} m: no spherical wrist", d.norm())));
+            }
+        }
+        if u4.dot(&y).abs() > GEOMETRY_TOL {
+            return Err(NotOpw("axis 4 is not perpendicular to axis 3".into()));
+        }
+        if u5.dot(&u4).abs() > GEOMETRY_TOL || u6.dot(&u5).abs() > GEOMETRY_TOL {
+            return Err(NotOpw("wrist axes are not mutually orthogonal in sequence".into()));
+        }
+        let mut e = w - p(3);
+        e -= y * e.dot(&y);
+        let mut d4 = u4;
+        let mut c3 = e.dot(&d4);
+        if c3 < 0.0 {
+            d4 = -d4;
+            sign[3] = -1.0;
+            c3 = -c3;
+        }
+        let t23_0 = d4.dot(&x).atan2(d4.dot(&z));
+        let xdir = x * t23_0.cos() - z * t23_0.sin();
+        let a2 = e.dot(&xdir);
+        offset[2] = t23_0 - t2_0;
+        let b = (w - origin).dot(&y);
+
+        let opw_rot = Matrix3::from_columns(&[x, y, z]);
+        let opw_base_in_base = Pose::new(opw_rot, origin);
+        let r0c = opw_rot * rot_y(t23_0);
+        let u5l = r0c.transpose() * u5;
+        let t4_0 = (-u5l.x).atan2(u5l.y);
+        offset[3] = t4_0;
+        let r4 = r0c * rot_z(t4_0);
+        let tip0 = chain.tip_pose(&[0.0; 6]);
+        let mut d6 = u6;
+        let mut c4 = (tip0.translation - w).dot(&u6);
+        if c4 < 0.0 {
+            d6 = -d6;
+            sign[5] = -1.0;
+            c4 = -c4;
+        }
+        let u6l = r4.transpose() * d6;
+        offset[4] = u6l.x.atan2(u6l.z);
+
+        let params = OpwParameters { a1, a2, b, c1, c2, c3, c4 };
+        let mut lower = [0.0; 6];
+        let mut upper = [0.0; 6];
+        for (i, j) in robot.joints.iter().enumerate() {
+            lower[i] = j.lower;
+            upper[i] = j.upper;
+        }
+        let mut solver = OpwSolver {
+            params,
+            sign,
+            offset,
+            opw_base_in_base,
+            tip_in_opw_flange: Pose::IDENTITY,
+            lower,
+            upper,
+            base_in_opw_base: opw_base_in_base.inverse(),
+            opw_flange_in_tip: Pose::IDENTITY,
+            phi3: a2.atan2(c3),
+            k: a2.hypot(c3),
+        };
+        let flange0 = solver.fk_opw(&solver.theta_of(&[0.0; 6]));
+        solver.tip_in_opw_flange = flange0.inverse().compose(&solver.base_in_opw_base.compose(&tip0));
+        solver.opw_flange_in_tip = solver.tip_in_opw_flange.inverse();
+
+        // Verify: both FKs agree at pseudo-random joint vectors (a fixed LCG: deterministic).
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..64 {
+            let mut q = [0.0; 6];
+            for v in q.iter_mut() {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                *v = ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * TWO_PI;
+            }
+            let a = chain.tip_pose(&q);
+            let b = solver.fk(&q);
+            let dp = (a.translation - b.translation).norm();
+            let dr = a.rotation_angle_to(&b);
+            if dp > 1e-9 || dr > 1e-9 {
+                return Err(NotOpw(format!(
+                    "derived OPW model disagrees with the URDF by {dp:.3e} m / {dr:.3e} rad at q = {q:?}"
+                )));
+            }
+        }
+        Ok(solver)
+    }
+
+    /// OPW joint angles of URDF joint values.
+    #[inline]
+    pub fn theta_of(&self, q: &[f64; 6]) -> [f64; 6] {
+        std::array::from_fn(|i| self.sign[i] * q[i] + self.offset[i])
+    }
+
+    /// FK in OPW frames: the OPW flange in the OPW base.
+    pub fn fk_opw(&self, t: &[f64; 6]) -> Pose {
+        let p = &self.params;
+        let r1 = rot_z(t[0]);
+        let r2 = r1 * rot_y(t[1]);
+        let elbow = r1 * Vector3::new(p.a1, p.b, p.c1) + r2 * Vector3::new(0.0, 0.0, p.c2);
+        let r3 = r2 * rot_y(t[2]);
+        let wrist = elbow + r3 * Vector3::new(p.a2, 0.0, p.c3);
+        let r = r3 * rot_z(t[3]) * rot_y(t[4]) * rot_z(t[5]);
+        Pose::new(r, wrist + r * Vector3::new(0.0, 0.0, p.c4))
+    }
+
+    /// FK of the URDF tip in the robot base through the OPW model (equals the chain's FK).
+    pub fn fk(&self, q: &[f64; 6]) -> Pose {
+        self.opw_base_in_base.compose(&self.fk_opw(&self.theta_of(q))).compose(&self.tip_in_opw_flange)
+    }
+
+    /// The configuration of a joint vector (geometric, see [`Config`]).
+    pub fn config_of(&self, q: &[f64; 6]) -> Config {
+        let t = self.theta_of(q);
+        let p = &self.params;
+        let t23 = t[1] + t[2];
+        let x_wrist = p.a1 + p.c2 * t[1].sin() + p.a2 * t23.cos() + p.c3 * t23.sin();
+        let shoulder = if x_wrist >= 0.0 { Shoulder::Front } else { Shoulder::Back };
+        let bend_positive = wrap_pi(t[2] + self.phi3) >= 0.0;
+        let elbow = match (shoulder, bend_positive) {
+            (Shoulder::Front, true) | (Shoulder::Back, false) => Elbow::Up,
+            _ => Elbow::Down,
+        };
+        let wrist = if wrap_pi(t[4]) >= 0.0 { Wrist::NoFlip } else { Wrist::Flip };
+        Config { shoulder, elbow, wrist }
+    }
+
+    /// All solutions within joint limits for the tip pose `tip_in_base`; each axis takes the turn
+    /// (q + 2πk) nearest to `seed` that fits its limits. Deterministic order: [`Config::index`].
+    pub fn solve_all(&self, tip_in_base: &Pose, seed: &[f64; 6], out: &mut IkSolutions) {
+        out.len = 0;
+        let target = self.opw_target(tip_in_base);
+        let seed_t = self.theta_of(seed);
+        for shoulder in [Shoulder::Front, Shoulder::Back] {
+            for elbow in [Elbow::Up, Elbow::Down] {
+                let Some(arm) = self.arm_angles(&target, shoulder, elbow, &seed_t) else {
+                    continue;
+                };
+                for wrist in [Wrist::NoFlip, Wrist::Flip] {
+                    let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, wrist, &seed_t);
+                    if wrist_singular && wrist == Wrist::Flip {
+                        continue; // same joint vector as the no-flip solution
+                    }
+                    let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
+                    if let Ok(q) = self.to_joints(&t, seed) {
+                        out.items[out.len] = IkSolution {
+                            q,
+                            config: Config { shoulder, elbow, wrist },
+                            singularity: Singularity { wrist: wrist_singular, shoulder: arm.shoulder_singular, elbow: arm.elbow_singular },
+                        };
+                        out.len += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The solution of one configuration, each axis on the turn nearest to `seed` (for tracking a
+    /// path: pass the previous sample).
+    #[inline]
+    pub fn solve_config(&self, tip_in_base: &Pose, config: Config, seed: &[f64; 6]) -> Result<IkSolution, IkFailure> {
+        let target = self.opw_target(tip_in_base);
+        let seed_t = self.theta_of(seed);
+        let arm = self.arm_angles(&target, config.shoulder, config.elbow, &seed_t).ok_or(IkFailure::Unreachable)?;
+        let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
+        let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
+        let q = self.to_joints(&t, seed)?;
+        Ok(IkSolution {
+            q,
+            config,
+            singularity: Singularity { wrist: wrist_singular, shoulder: arm.shoulder_singular, elbow: arm.elbow_singular },
+        })
+    }
+
+    #[inline]
+    fn opw_target(&self, tip_in_base: &Pose) -> Pose {
+        self.base_in_opw_base.compose(tip_in_base).compose(&self.opw_flange_in_tip)
+    }
+
+    #[inline]
+    fn arm_angles(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed_t: &[f64; 6]) -> Option<ArmAngles> {
+        let p = &self.params;
+        let ez = target.rotation.column(2);
+        let c = target.translation - ez * p.c4;
+        let rho2 = c.x * c.x + c.y * c.y;
+        if rho2 < p.b * p.b - 1e-15 {
+            return None; // wrist centre inside the cylinder of radius |b| around axis 1
+        }
+        let shoulder_singular = rho2 - p.b * p.b < 1e-18;
+        let r = (rho2 - p.b * p.b).max(0.0).sqrt();
+        let nx1 = r - p.a1;
+        let psi = if rho2 < 1e-24 {
+            // Wrist centre on axis 1: any t1 works; keep the seed's.
+            seed_t[0] + p.b.atan2(r)
+        } else {
+            c.y.atan2(c.x)
+        };
+        let tmp3 = c.z - p.c1;
+        let k2 = self.k * self.k;
+        let c2 = p.c2;
+        // (t1, s², angle of the wrist centre seen from axis 2)
+        let (t1, s2, gamma) = match shoulder {
+            Shoulder::Front => (psi - p.b.atan2(nx1 + p.a1), nx1 * nx1 + tmp3 * tmp3, nx1.atan2(tmp3)),
+            Shoulder::Back => {
+                let n2 = nx1 + 2.0 * p.a1;
+                (psi + p.b.atan2(nx1 + p.a1) - PI, n2 * n2 + tmp3 * tmp3, -n2.atan2(tmp3))
+            }
+        };
+        let s = s2.sqrt();
+        if s < 1e-12 {
+            return None;
+        }
+        let cos_a = (s2 + c2 * c2 - k2) / (2.0 * s * c2);
+        let cos_b = (s2 - c2 * c2 - k2) / (2.0 * c2 * self.k);
+        if cos_a.abs() > 1.0 + REACH_TOL || cos_b.abs() > 1.0 + REACH_TOL {
+            return None;
+        }
+        let elbow_singular = cos_b.abs() > 1.0 - ELBOW_SINGULAR;
+        let a = cos_a.clamp(-1.0, 1.0).acos();
+        let bb = cos_b.clamp(-1.0, 1.0).acos();
+        // Positive bend (t3 + phi3 > 0) is elbow-up in front and elbow-down behind.
+        let bend_positive = matches!((shoulder, elbow), (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down));
+        let (t2, t3) = if bend_positive { (gamma - a, bb - self.phi3) } else { (gamma + a, -bb - self.phi3) };
+        Some(ArmAngles { t1, t2, t3, shoulder_singular, elbow_singular })
+    }
+
+    #[inline]
+    fn wrist_angles(&self, r: &Matrix3<f64>, arm: &ArmAngles, wrist: Wrist, seed_t: &[f64; 6]) -> ([f64; 3], bool) {
+        let (s1, c1) = arm.t1.sin_cos();
+        let (s23, c23) = (arm.t2 + arm.t3).sin_cos();
+        let m = r[(0, 2)] * s23 * c1 + r[(1, 2)] * s23 * s1 + r[(2, 2)] * c23;
+        let sin5 = (1.0 - m * m).max(0.0).sqrt();
+        if sin5 < WRIST_SINGULAR {
+            // W = Ry(-t23) Rz(-t1) R: only t4 + t6 (m = 1) or t4 - t6 (m = -1) is defined.
+            let w = rot_y(-(arm.t2 + arm.t3)) * rot_z(-arm.t1) * r;
+            let t4 = seed_t[3];
+            return if m > 0.0 {
+                let sum = w[(1, 0)].atan2(w[(0, 0)]);
+                ([t4, 0.0, sum - t4], true)
+            } else {
+                let diff = (-w[(1, 0)]).atan2(-w[(0, 0)]);
+                ([t4, PI, t4 - diff], true)
+            };
+        }
+        let t5 = sin5.atan2(m);
+        let t4 = (r[(1, 2)] * c1 - r[(0, 2)] * s1).atan2(r[(0, 2)] * c23 * c1 + r[(1, 2)] * c23 * s1 - r[(2, 2)] * s23);
+        let t6 = (r[(0, 1)] * s23 * c1 + r[(1, 1)] * s23 * s1 + r[(2, 1)] * c23)
+            .atan2(-r[(0, 0)] * s23 * c1 - r[(1, 0)] * s23 * s1 - r[(2, 0)] * c23);
+        match wrist {
+            Wrist::NoFlip => ([t4, t5, t6], false),
+            Wrist::Flip => ([t4 + PI, -t5, t6 - PI], false),
+        }
+    }
+
+    /// OPW angles to URDF joint values on the turn nearest to `seed` within limits.
+    #[inline]
+    fn to_joints(&self, t: &[f64; 6], seed: &[f64; 6]) -> Result<[f64; 6], IkFailure> {
+        let mut q = [0.0; 6];
+        for i in 0..6 {
+            let raw = self.sign[i] * (t[i] - self.offset[i]);
+            q[i] = nearest_turn_within(raw, seed[i], self.lower[i], self.upper[i])
+                .ok_or(IkFailure::JointLimit { axis: i, value: nearest_turn(raw, seed[i]) })?;
+        }
+        Ok(q)
+    }
+}
+
+struct ArmAngles {
+    t1: f64,
+    t2: f64,
+    t3: f64,
+    shoulder_singular: bool,
+    elbow_singular: bool,
+}
+
+/// Joint limit tolerance (rad): values this close outside a limit count as on it.
+pub const LIMIT_TOL: f64 = 1e-12;
+
+/// `q + 2πk` closest to `seed`.
+#[inline]
+pub fn nearest_turn(q: f64, seed: f64) -> f64 {
+    q + TWO_PI * ((seed - q) / TWO_PI).round()
+}
+
+/// `q + 2πk` within `[lower, upper]` closest to `seed`, if any.
+#[inline]
+pub fn nearest_turn_within(q: f64, seed: f64, lower: f64, upper: f64) -> Option<f64> {
+    let k_min = ((lower - LIMIT_TOL - q) / TWO_PI).ceil();
+    let k_max = ((upper + LIMIT_TOL - q) / TWO_PI).floor();
+    if k_min > k_max {
+        return None;
+    }
+    let k = ((seed - q) / TWO_PI).round().clamp(k_min, k_max);
+    Some((q + TWO_PI * k).clamp(lower, upper))
+}
+
+#[inline]
+fn wrap_pi(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(TWO_PI) - PI;
+    if w == -PI {
+        PI
+    } else {
+        w
+    }
+}
+
+#[inline]
+fn rot_z(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+#[inline]
+fn rot_y(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// Midpoint of the common perpendicular of two lines, or None if they are parallel.
+fn closest_point_between_lines(p1: &Vector3<f64>, u1: &Vector3<f64>, p2: &Vector3<f64>, u2: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let w0 = p1 - p2;
+    let (a, b, c) = (u1.dot(u1), u1.dot(u2), u2.dot(u2));
+    let (d, e) = (u1.dot(&w0), u2.dot(&w0));
+    let den = a * c - b * b;
+    if den.abs() < 1e-12 {
+        return None;
+    }
+    let s = (b * e - c * d) / den;
+    let t = (a * e - b * d) / den;
+    Some(((p1 + u1 * s) + (p2 + u2 * t)) * 0.5)
+}

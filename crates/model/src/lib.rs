@@ -1,0 +1,22 @@
+//! Robot model for placement-scan: an immutable description of a serial arm.
+//!
+//! - [`urdf::load_urdf`] reads the serial chain from a URDF (fixed joints folded, inertials merged,
+//!   collision shapes resolved), [`drives::Drives`] the per-axis drive data, [`tool::Tool`] the
+//!   end effector.
+//! - Every check on input names the file, the element and the fix ([`error::InputError`]).
+//!
+//! Units are SI everywhere: m, rad, s, kg, N·m.
+
+pub mod drives;
+pub mod error;
+pub mod math;
+pub mod robot;
+pub mod tool;
+pub mod urdf;
+
+pub use drives::{AxisDrive, Drives};
+pub use error::InputError;
+pub use math::Pose;
+pub use robot::{Axis, Body, CollisionSpec, Inertial, Joint, JointKind, Robot, ShapeSpec};
+pub use tool::{FrameToml, ShapeToml, Tool};
+pub use urdf::{load_urdf, UrdfOptions};
