@@ -149,8 +149,9 @@ def main():
         out.append("    <inertial>")
         out.append(f'      <origin xyz="{fmt(com)}" rpy="0 0 0"/>')
         out.append(f'      <mass value="{mass}"/>')
+        clean = [[0.0 if abs(v) < 1e-12 else v for v in row] for row in inertia]
         out.append('      <inertia ixx="%.6g" ixy="%.6g" ixz="%.6g" iyy="%.6g" iyz="%.6g" izz="%.6g"/>'
-                   % (inertia[0][0], inertia[0][1], inertia[0][2], inertia[1][1], inertia[1][2], inertia[2][2]))
+                   % (clean[0][0], clean[0][1], clean[0][2], clean[1][1], clean[1][2], clean[2][2]))
         out.append("    </inertial>")
         for s in shapes:
             out.append("    <collision>")

@@ -1,1 +1,53 @@
-fn main() {}
+//! placement-scan: find where in a robot's workspace a fixed task path costs the least motor energy.
+//!
+//! A thin binary over the library crates in `crates/`; every flag is documented in `--help`.
+
+mod cmd;
+mod units;
+
+use clap::{Parser, Subcommand};
+use cmd::common::CliError;
+
+/// Find where in a robot's workspace a fixed task path costs the least motor energy.
+///
+/// Units: SI inside and in files (m, rad, s, N·m, W, J). On the command line lengths take mm or m
+/// (a bare number is metres unless the flag says otherwise), angles are degrees unless suffixed
+/// `rad`, times take ms or s.
+///
+/// Exit codes: 0 success, 1 the job ran and the answer is negative (no IK solution, an infeasible
+/// placement, no feasible placement), 2 bad input or usage.
+#[derive(Parser, Debug)]
+#[command(name = "placement-scan", version, about, long_about, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Forward kinematics: flange (and TCP) pose of a joint vector.
+    Fk(cmd::fk::FkArgs),
+    /// Inverse kinematics: every joint solution of a flange pose, with its arm configuration.
+    Ik(cmd::ik::IkArgs),
+}
+
+const SUBCOMMANDS: &[&str] = &["fk", "ik", "help"];
+
+fn main() {
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    // `placement-scan ROBOT.urdf ...` is `placement-scan scan ROBOT.urdf ...`.
+    if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
+        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) && SUBCOMMANDS.contains(&"scan") {
+            args.insert(1, "scan".into());
+        }
+    }
+    let cli = Cli::parse_from(args);
+    let result = match &cli.command {
+        Command::Fk(a) => cmd::fk::run(a),
+        Command::Ik(a) => cmd::ik::run(a),
+    };
+    if let Err(CliError { message, code }) = result {
+        eprintln!("error: {message}");
+        std::process::exit(code);
+    }
+}

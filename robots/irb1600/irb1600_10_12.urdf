@@ -54,7 +54,7 @@
     <inertial>
       <origin xyz="0.125 0.0 0.0" rpy="0 0 0"/>
       <mass value="15.0"/>
-      <inertia ixx="0.027" ixy="0" ixz="-3.95714e-18" iyy="0.091625" iyz="0" izz="0.091625"/>
+      <inertia ixx="0.027" ixy="0" ixz="0" iyy="0.091625" iyz="0" izz="0.091625"/>
     </inertial>
     <collision>
       <origin xyz="0.125 0.0 0.0" rpy="0.0 1.570796326795 0.0"/>
@@ -76,7 +76,7 @@
     <inertial>
       <origin xyz="-0.01 0.0 0.0" rpy="0 0 0"/>
       <mass value="0.6"/>
-      <inertia ixx="0.00048" ixy="0" ixz="1.34711e-20" iyy="0.00026" iyz="0" izz="0.00026"/>
+      <inertia ixx="0.00048" ixy="0" ixz="0" iyy="0.00026" iyz="0" izz="0.00026"/>
     </inertial>
     <collision>
       <origin xyz="-0.01 0.0 0.0" rpy="0.0 1.570796326795 0.0"/>

@@ -123,6 +123,11 @@ struct ToolToml {
     collision: Vec<ShapeToml>,
 }
 
+/// The text of `robots/tools/gripper_2_8kg.toml`, compiled in so the default works anywhere.
+pub const BUNDLED_TOOL_TOML: &str = include_str!("../../../robots/tools/gripper_2_8kg.toml");
+/// How the bundled tool is named in outputs.
+pub const BUNDLED_TOOL_NAME: &str = "robots/tools/gripper_2_8kg.toml (bundled)";
+
 /// A tool mounted on the flange (tip) frame.
 #[derive(Clone, Debug)]
 pub struct Tool {
@@ -139,7 +144,17 @@ pub struct Tool {
 impl Tool {
     pub fn load(path: &Path) -> Result<Tool, InputError> {
         let text = read_text(path, "the tool file")?;
-        let t: ToolToml = parse_toml(path, &text, "tool file")?;
+        Self::from_toml(path, &text)
+    }
+
+    /// The bundled default tool (2.8 kg, as in the published study), built into the program.
+    pub fn bundled_default() -> Tool {
+        Self::from_toml(Path::new(BUNDLED_TOOL_NAME), BUNDLED_TOOL_TOML).expect("the bundled tool file is valid")
+    }
+
+    /// Parses a tool file's text; `path` names it in errors and resolves mesh paths.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Tool, InputError> {
+        let t: ToolToml = parse_toml(path, text, "tool file")?;
         let i = &t.inertia_kg_m2;
         let iv = [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz];
         if !(t.mass_kg.is_finite() && t.mass_kg >= 0.0) {
