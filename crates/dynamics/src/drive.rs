@@ -1,0 +1,172 @@
+//! Drive and power model: joint torque and motion to motor torque, current and electrical power.
+//!
+//! Per axis, with gear ratio `r`, efficiency `η`, rotor inertia `J`, Coulomb friction `Fc`, viscous
+//! friction `b` (all motor side), torque constant `Kt` (per A RMS phase current), phase resistance
+//! `R` (phase to neutral) and a constant drive loss `P0`:
+//!
+//! - motor speed `ω = r qd`;
+//! - load torque at the motor `τ_load = τ/r · (w/η + (1-w)·η)`, where `w = ½(1 + sgn(τ)·tanh(ω/ωs))`
+//!   is 1 when the motor drives the load (power flows to the arm, gear losses on top) and 0 when the
+//!   load drives the motor (braking, the gear eats part of the returned power); blending through
+//!   `tanh` keeps the torque continuous when the speed crosses zero;
+//! - friction on the motor side of the gear `τ_f = Fc·tanh(ω/ωs) + b·ω` (continuous through 0);
+//! - `τ_motor = τ_load + J r qdd + τ_f`;
+//! - current `I = τ_motor / Kt` (RMS), copper loss `3 R I²` (three phases);
+//! - electrical axis power `p = τ_motor ω + 3 R I² + P0` (negative when the axis regenerates).
+//!
+//! The total at each instant follows the regeneration policy ([`Regen`]). Without drive data the
+//! model is the rigid-body mechanical power `τ qd` per axis, and says so.
+
+use ps_model::Drives;
+
+/// What happens to power that braking axes return.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Regen {
+    /// Axes share a DC bus: braking axes feed driving axes at the same instant; net negative bus
+    /// power is burnt in the brake resistor and counts as zero.
+    DcBus,
+    /// No exchange: each axis's negative power is clipped to zero.
+    None,
+    /// Net negative bus power is returned to the grid and counts negative.
+    Full,
+}
+
+impl std::str::FromStr for Regen {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Regen, String> {
+        match s {
+            "dc-bus" => Ok(Regen::DcBus),
+            "none" => Ok(Regen::None),
+            "full" => Ok(Regen::Full),
+            _ => Err(format!("unknown regeneration policy '{s}': use dc-bus, none or full")),
+        }
+    }
+}
+
+impl std::fmt::Display for Regen {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Regen::DcBus => "dc-bus",
+            Regen::None => "none",
+            Regen::Full => "full",
+        })
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct AxisParams {
+    ratio: f64,
+    efficiency: f64,
+    rotor_inertia: f64,
+    coulomb: f64,
+    viscous: f64,
+    kt: f64,
+    resistance: f64,
+    drive_loss: f64,
+    rated: f64,
+    peak: f64,
+}
+
+/// The power model of one robot: drive data (if any) and the regeneration policy.
+#[derive(Clone, Debug)]
+pub struct PowerModel {
+    axes: Option<Vec<AxisParams>>,
+    smoothing_rad_s: f64,
+    pub regen: Regen,
+    /// Standby power (W), reported apart from motor energy.
+    pub standby_power_w: f64,
+}
+
+impl PowerModel {
+    pub fn new(drives: Option<&Drives>, regen: Regen) -> PowerModel {
+        PowerModel {
+            axes: drives.map(|d| {
+                d.axis
+                    .iter()
+                    .map(|a| AxisParams {
+                        ratio: a.gear_ratio,
+                        efficiency: a.gear_efficiency,
+                        rotor_inertia: a.rotor_inertia_kg_m2,
+                        coulomb: a.coulomb_friction_nm,
+                        viscous: a.viscous_friction_nm_s_per_rad,
+                        kt: a.torque_constant_nm_per_a,
+                        resistance: a.winding_resistance_ohm,
+                        drive_loss: a.drive_loss_w,
+                        rated: a.rated_torque_nm,
+                        peak: a.peak_torque_nm,
+                    })
+                    .collect()
+            }),
+            smoothing_rad_s: drives.map(|d| d.friction_smoothing_rad_s).unwrap_or(0.5).max(1e-9),
+            regen,
+            standby_power_w: drives.map(|d| d.standby_power_w).unwrap_or(0.0),
+        }
+    }
+
+    pub fn has_drives(&self) -> bool {
+        self.axes.is_some()
+    }
+
+    /// One line for outputs saying which model produced the numbers.
+    pub fn describe(&self) -> &'static str {
+        if self.has_drives() {
+            "drive model (gear, friction, rotor inertia, copper and drive losses)"
+        } else {
+            "rigid-body mechanical power only (no drives file: no friction, motor or drive losses)"
+        }
+    }
+
+    /// Rated and peak motor torque of axis `i` (N·m), if drive data is present.
+    pub fn torque_ratings(&self, i: usize) -> Option<(f64, f64)> {
+        self.axes.as_ref().map(|a| (a[i].rated, a[i].peak))
+    }
+
+    /// Motor-side torque and electrical power of every axis, and the total after the regeneration
+    /// policy. Without drives, `tau_motor` is the joint torque and `p_axis` is `τ qd`.
+    #[inline]
+    pub fn axis_power(&self, tau: &[f64], qd: &[f64], qdd: &[f64], tau_motor: &mut [f64], p_axis: &mut [f64]) -> f64 {
+        match &self.axes {
+            None => {
+                for i in 0..tau.len() {
+                    tau_motor[i] = tau[i];
+                    p_axis[i] = tau[i] * qd[i];
+                }
+            }
+            Some(axes) => {
+                let inv_s = 1.0 / self.smoothing_rad_s;
+                for (i, a) in axes.iter().enumerate() {
+                    let w = a.ratio * qd[i];
+                    let sgn_w = (w * inv_s).tanh();
+                    let drive = 0.5 * (1.0 + tau[i].signum() * sgn_w);
+                    let load = tau[i] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
+                    let tm = load + a.rotor_inertia * a.ratio * qdd[i] + a.coulomb * sgn_w + a.viscous * w;
+                    let current = tm / a.kt;
+                    tau_motor[i] = tm;
+                    p_axis[i] = tm * w + 3.0 * a.resistance * current * current + a.drive_loss;
+                }
+            }
+        }
+        self.total(p_axis)
+    }
+
+    /// Total power of the axis powers under the regeneration policy.
+    #[inline]
+    pub fn total(&self, p_axis: &[f64]) -> f64 {
+        match self.regen {
+            Regen::DcBus => p_axis.iter().sum::<f64>().max(0.0),
+            Regen::None => p_axis.iter().map(|p| p.max(0.0)).sum(),
+            Regen::Full => p_axis.iter().sum(),
+        }
+    }
+
+    /// The share of an axis's power that counts in its own energy: all of it, except under
+    /// `Regen::None` where negative power is lost.
+    #[inline]
+    pub fn axis_share(&self, p: f64) -> f64 {
+        if self.regen == Regen::None {
+            p.max(0.0)
+        } else {
+            p
+        }
+    }
+}

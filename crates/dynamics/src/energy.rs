@@ -1,0 +1,240 @@
+//! Energy of a joint trajectory: inverse dynamics, drive model and trapezoidal integration,
+//! streamed sample by sample so the scan's hot loop allocates nothing.
+
+use crate::drive::PowerModel;
+use crate::rnea::{rnea, DynamicsData, DynamicsModel};
+
+/// A sampled joint trajectory, row-major (`q[k * dof + i]` is joint `i` at sample `k`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointTrajectory {
+    pub dof: usize,
+    /// s, strictly increasing
+    pub t: Vec<f64>,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+}
+
+impl JointTrajectory {
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    pub fn sample(&self, k: usize) -> (&[f64], &[f64], &[f64]) {
+        let r = k * self.dof..(k + 1) * self.dof;
+        (&self.q[r.clone()], &self.qd[r.clone()], &self.qdd[r])
+    }
+
+    /// Fills `qd` and `qdd` from `q` by central differences on the (possibly non-uniform) time
+    /// grid: second-order three-point formulas inside; at each end the one-sided three-point
+    /// formula for `qd` and the neighbour's `qdd`. Needs at least 3 samples.
+    pub fn differentiate(&mut self) {
+        let (n, d) = (self.len(), self.dof);
+        self.qd.resize(n * d, 0.0);
+        self.qdd.resize(n * d, 0.0);
+        if n < 3 {
+            self.qd.iter_mut().for_each(|v| *v = 0.0);
+            self.qdd.iter_mut().for_each(|v| *v = 0.0);
+            return;
+        }
+        for k in 1..n - 1 {
+            let (hm, hp) = (self.t[k] - self.t[k - 1], self.t[k + 1] - self.t[k]);
+            for i in 0..d {
+                let (a, b, c) = (self.q[(k - 1) * d + i], self.q[k * d + i], self.q[(k + 1) * d + i]);
+                let (sm, sp) = ((b - a) / hm, (c - b) / hp);
+                self.qd[k * d + i] = (sm * hp + sp * hm) / (hm + hp);
+                self.qdd[k * d + i] = 2.0 * (sp - sm) / (hm + hp);
+            }
+        }
+        // Ends: derivative of the parabola through the first (last) three samples.
+        for (k, k1, k2) in [(0, 1, 2), (n - 1, n - 2, n - 3)] {
+            let (t0, t1, t2) = (self.t[k], self.t[k1], self.t[k2]);
+            for i in 0..d {
+                let (y0, y1, y2) = (self.q[k * d + i], self.q[k1 * d + i], self.q[k2 * d + i]);
+                let l0 = (2.0 * t0 - t1 - t2) / ((t0 - t1) * (t0 - t2));
+                let l1 = (t0 - t2) / ((t1 - t0) * (t1 - t2));
+                let l2 = (t0 - t1) / ((t2 - t0) * (t2 - t1));
+                self.qd[k * d + i] = y0 * l0 + y1 * l1 + y2 * l2;
+                self.qdd[k * d + i] = self.qdd[k1 * d + i];
+            }
+        }
+    }
+}
+
+/// Per-sample results, overwritten at every [`EnergyWorkspace::push`].
+#[derive(Clone, Debug)]
+pub struct SampleOutput {
+    /// Rigid-body joint torque (gravity and tool included, no friction or rotor inertia), N·m.
+    pub tau: Vec<f64>,
+    /// Motor-side torque (N·m); the joint torque when there is no drive data.
+    pub tau_motor: Vec<f64>,
+    /// Electrical power per axis (W), signed.
+    pub p_axis: Vec<f64>,
+    /// Total power after the regeneration policy (W).
+    pub p_total: f64,
+    /// Energy integrated up to this sample (J).
+    pub energy: f64,
+}
+
+/// The energy summary of one trajectory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnergySummary {
+    /// Total motor energy over the trajectory (J), after the regeneration policy.
+    pub energy_j: f64,
+    /// Net energy per axis (J); under `--regen none` the positive part only.
+    pub energy_axis_j: Vec<f64>,
+    pub duration_s: f64,
+    pub peak_power_w: f64,
+    /// energy / duration
+    pub mean_power_w: f64,
+    /// RMS of the rigid-body joint torque per axis (N·m).
+    pub rms_torque_nm: Vec<f64>,
+    /// Peak |motor torque| per axis (N·m).
+    pub peak_motor_torque_nm: Vec<f64>,
+    /// RMS motor torque per axis (N·m).
+    pub rms_motor_torque_nm: Vec<f64>,
+    /// Standby energy over the duration (J), not included in `energy_j`.
+    pub standby_energy_j: f64,
+    pub samples: usize,
+}
+
+/// Per-thread state: dynamics scratch, the current sample's outputs and running integrals.
+#[derive(Clone, Debug)]
+pub struct EnergyWorkspace {
+    data: DynamicsData,
+    pub out: SampleOutput,
+    prev_t: f64,
+    prev_p_total: f64,
+    prev_p_axis: Vec<f64>,
+    prev_tau_sq: Vec<f64>,
+    prev_tm_sq: Vec<f64>,
+    start_t: f64,
+    energy_axis: Vec<f64>,
+    tau_sq_int: Vec<f64>,
+    tm_sq_int: Vec<f64>,
+    peak_tm: Vec<f64>,
+    peak_p: f64,
+    count: usize,
+}
+
+impl EnergyWorkspace {
+    pub fn new(model: &DynamicsModel) -> EnergyWorkspace {
+        let n = model.dof();
+        EnergyWorkspace {
+            data: model.new_data(),
+            out: SampleOutput { tau: vec![0.0; n], tau_motor: vec![0.0; n], p_axis: vec![0.0; n], p_total: 0.0, energy: 0.0 },
+            prev_t: 0.0,
+            prev_p_total: 0.0,
+            prev_p_axis: vec![0.0; n],
+            prev_tau_sq: vec![0.0; n],
+            prev_tm_sq: vec![0.0; n],
+            start_t: 0.0,
+            energy_axis: vec![0.0; n],
+            tau_sq_int: vec![0.0; n],
+            tm_sq_int: vec![0.0; n],
+            peak_tm: vec![0.0; n],
+            peak_p: f64::NEG_INFINITY,
+            count: 0,
+        }
+    }
+
+    /// Starts a new trajectory.
+    pub fn reset(&mut self) {
+        self.count = 0;
+        self.out.energy = 0.0;
+        self.peak_p = f64::NEG_INFINITY;
+        for v in [&mut self.energy_axis, &mut self.tau_sq_int, &mut self.tm_sq_int, &mut self.peak_tm] {
+            v.iter_mut().for_each(|x| *x = 0.0);
+        }
+    }
+
+    /// Adds one sample at time `t` (increasing); results of this sample are in `self.out`.
+    #[inline]
+    pub fn push(&mut self, model: &DynamicsModel, power: &PowerModel, t: f64, q: &[f64], qd: &[f64], qdd: &[f64]) {
+        let o = &mut self.out;
+        rnea(model, &mut self.data, q, qd, qdd, &mut o.tau);
+        o.p_total = power.axis_power(&o.tau, qd, qdd, &mut o.tau_motor, &mut o.p_axis);
+        self.peak_p = self.peak_p.max(o.p_total);
+        let n = o.tau.len();
+        if self.count == 0 {
+            self.start_t = t;
+        } else {
+            let h = 0.5 * (t - self.prev_t);
+            o.energy += h * (o.p_total + self.prev_p_total);
+            for i in 0..n {
+                self.energy_axis[i] += h * (power.axis_share(o.p_axis[i]) + power.axis_share(self.prev_p_axis[i]));
+                self.tau_sq_int[i] += h * (o.tau[i] * o.tau[i] + self.prev_tau_sq[i]);
+                self.tm_sq_int[i] += h * (o.tau_motor[i] * o.tau_motor[i] + self.prev_tm_sq[i]);
+            }
+        }
+        for i in 0..n {
+            self.prev_p_axis[i] = o.p_axis[i];
+            self.prev_tau_sq[i] = o.tau[i] * o.tau[i];
+            self.prev_tm_sq[i] = o.tau_motor[i] * o.tau_motor[i];
+            self.peak_tm[i] = self.peak_tm[i].max(o.tau_motor[i].abs());
+        }
+        self.prev_t = t;
+        self.prev_p_total = o.p_total;
+        self.count += 1;
+    }
+
+    /// Total energy so far (J) without building a summary.
+    #[inline]
+    pub fn energy_j(&self) -> f64 {
+        self.out.energy
+    }
+
+    /// Per-axis energy so far (J).
+    pub fn energy_axis_j(&self) -> &[f64] {
+        &self.energy_axis
+    }
+
+    /// Peak total power so far (W).
+    pub fn peak_power_w(&self) -> f64 {
+        self.peak_p
+    }
+
+    /// Duration from the first to the last pushed sample (s).
+    pub fn duration_s(&self) -> f64 {
+        if self.count > 0 {
+            self.prev_t - self.start_t
+        } else {
+            0.0
+        }
+    }
+
+    pub fn summary(&self, power: &PowerModel) -> EnergySummary {
+        let d = self.duration_s();
+        let rms = |v: &[f64]| v.iter().map(|x| if d > 0.0 { (x / d).sqrt() } else { 0.0 }).collect::<Vec<_>>();
+        EnergySummary {
+            energy_j: self.out.energy,
+            energy_axis_j: self.energy_axis.clone(),
+            duration_s: d,
+            peak_power_w: if self.count > 0 { self.peak_p } else { 0.0 },
+            mean_power_w: if d > 0.0 { self.out.energy / d } else { 0.0 },
+            rms_torque_nm: rms(&self.tau_sq_int),
+            peak_motor_torque_nm: self.peak_tm.clone(),
+            rms_motor_torque_nm: rms(&self.tm_sq_int),
+            standby_energy_j: power.standby_power_w * d,
+            samples: self.count,
+        }
+    }
+}
+
+/// Energy of a whole trajectory; `each` sees every sample's outputs (for CSV export).
+pub fn trajectory_energy(
+    model: &DynamicsModel,
+    power: &PowerModel,
+    traj: &JointTrajectory,
+    mut each: impl FnMut(usize, &SampleOutput),
+) -> EnergySummary {
+    let mut ws = EnergyWorkspace::new(model);
+    for k in 0..traj.len() {
+        let (q, qd, qdd) = traj.sample(k);
+        ws.push(model, power, traj.t[k], q, qd, qdd);
+        each(k, &ws.out);
+    }
+    ws.summary(power)
+}

@@ -1,0 +1,200 @@
+//! Recursive Newton-Euler inverse dynamics in body frames (Model/Data split: an immutable
+//! [`DynamicsModel`], a mutable [`DynamicsData`] per thread, no allocation per call).
+//!
+//! Body `k`'s frame is its joint frame; velocities, accelerations and forces of body `k` are
+//! expressed in it. Gravity enters as an upward acceleration of the base.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use ps_kinematics::Chain;
+use ps_model::{Inertial, JointKind, Pose, Robot, Tool};
+
+/// Standard gravity (m/s²).
+pub const STANDARD_GRAVITY: f64 = 9.81;
+
+#[derive(Clone, Debug)]
+struct BodyDyn {
+    mass: f64,
+    /// Centre of mass in the body frame.
+    com: Vector3<f64>,
+    /// Inertia about the centre of mass, body axes.
+    inertia_com: Matrix3<f64>,
+}
+
+/// What inverse dynamics needs of a robot (plus tool), immutable and shared by threads.
+#[derive(Clone, Debug)]
+pub struct DynamicsModel {
+    pub chain: Chain,
+    bodies: Vec<BodyDyn>,
+    axes: Vec<Vector3<f64>>,
+    kinds: Vec<JointKind>,
+    /// Gravity vector in the base frame (m/s²); default (0, 0, -9.81).
+    pub gravity_in_base: Vector3<f64>,
+}
+
+/// Per-thread scratch for [`rnea`] and friends.
+#[derive(Clone, Debug)]
+pub struct DynamicsData {
+    /// Body k in body k-1 (index k-1).
+    joint_in_parent: Vec<Pose>,
+    omega: Vec<Vector3<f64>>,
+    domega: Vec<Vector3<f64>>,
+    /// Linear acceleration of the body frame origin (gravity included).
+    acc: Vec<Vector3<f64>>,
+    force: Vec<Vector3<f64>>,
+    torque: Vec<Vector3<f64>>,
+    zero: Vec<f64>,
+    unit: Vec<f64>,
+    column: Vec<f64>,
+}
+
+impl DynamicsModel {
+    /// The robot's bodies, with the tool's mass properties attached to the last body.
+    pub fn new(robot: &Robot, tool: Option<&Tool>) -> DynamicsModel {
+        let n = robot.dof();
+        let bodies = (1..=n)
+            .map(|k| {
+                let mut inertial = robot.bodies[k].inertial;
+                if k == n {
+                    if let Some(t) = tool.filter(|t| t.inertial.mass > 0.0) {
+                        inertial = inertial.combined(&t.inertial.transformed(&robot.tip_in_last_body));
+                    }
+                }
+                body_dyn(&inertial)
+            })
+            .collect();
+        DynamicsModel {
+            chain: Chain::new(robot),
+            bodies,
+            axes: robot.joints.iter().map(|j| j.axis.vector()).collect(),
+            kinds: robot.joints.iter().map(|j| j.kind).collect(),
+            gravity_in_base: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
+        }
+    }
+
+    #[inline]
+    pub fn dof(&self) -> usize {
+        self.axes.len()
+    }
+
+    /// Mass properties of moving body `k` (1-based) as used here (tool included on the last).
+    pub fn body_inertial(&self, k: usize) -> Inertial {
+        let b = &self.bodies[k - 1];
+        Inertial { mass: b.mass, com: b.com, inertia_com: b.inertia_com }
+    }
+
+    pub fn new_data(&self) -> DynamicsData {
+        let n = self.dof();
+        DynamicsData {
+            joint_in_parent: vec![Pose::IDENTITY; n],
+            omega: vec![Vector3::zeros(); n + 1],
+            domega: vec![Vector3::zeros(); n + 1],
+            acc: vec![Vector3::zeros(); n + 1],
+            force: vec![Vector3::zeros(); n + 1],
+            torque: vec![Vector3::zeros(); n + 1],
+            zero: vec![0.0; n],
+            unit: vec![0.0; n],
+            column: vec![0.0; n],
+        }
+    }
+}
+
+fn body_dyn(i: &Inertial) -> BodyDyn {
+    BodyDyn { mass: i.mass, com: i.com, inertia_com: i.inertia_com }
+}
+
+/// Joint torques (N·m, or N for prismatic joints) for joint positions `q`, velocities `qd` and
+/// accelerations `qdd`, gravity and the tool included; friction and motor inertia excluded.
+#[inline]
+pub fn rnea(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) {
+    rnea_with_gravity(model, data, q, qd, qdd, &model.gravity_in_base, tau);
+}
+
+/// Gravity torques alone, g(q).
+pub fn gravity_torques(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], tau: &mut [f64]) {
+    let zero = std::mem::take(&mut data.zero);
+    rnea_with_gravity(model, data, q, &zero, &zero, &model.gravity_in_base, tau);
+    data.zero = zero;
+}
+
+/// Joint-space mass matrix M(q) (n x n), one RNEA column per joint (qd = 0, no gravity).
+pub fn mass_matrix(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], m: &mut DMatrix<f64>) {
+    let n = model.dof();
+    let zero = std::mem::take(&mut data.zero);
+    let mut unit = std::mem::take(&mut data.unit);
+    let mut column = std::mem::take(&mut data.column);
+    for j in 0..n {
+        unit.iter_mut().for_each(|v| *v = 0.0);
+        unit[j] = 1.0;
+        rnea_with_gravity(model, data, q, &zero, &unit, &Vector3::zeros(), &mut column);
+        for i in 0..n {
+            m[(i, j)] = column[i];
+        }
+    }
+    data.zero = zero;
+    data.unit = unit;
+    data.column = column;
+}
+
+/// RNEA with an explicit gravity vector (base frame).
+pub fn rnea_with_gravity(
+    model: &DynamicsModel,
+    data: &mut DynamicsData,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    gravity_in_base: &Vector3<f64>,
+    tau: &mut [f64],
+) {
+    let n = model.dof();
+    debug_assert!(q.len() == n && qd.len() == n && qdd.len() == n && tau.len() == n);
+    data.omega[0] = Vector3::zeros();
+    data.domega[0] = Vector3::zeros();
+    data.acc[0] = -gravity_in_base;
+    for k in 1..=n {
+        let x = model.chain.joint_transform(k, q[k - 1]);
+        let rt = x.rotation.transpose();
+        let p = x.translation;
+        let (w0, dw0, a0) = (data.omega[k - 1], data.domega[k - 1], data.acc[k - 1]);
+        let z = model.axes[k - 1];
+        let a_origin = rt * (a0 + dw0.cross(&p) + w0.cross(&w0.cross(&p)));
+        let w_in = rt * w0;
+        let dw_in = rt * dw0;
+        let (w, dw, a) = match model.kinds[k - 1] {
+            JointKind::Revolute => {
+                let w = w_in + z * qd[k - 1];
+                (w, dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])), a_origin)
+            }
+            JointKind::Prismatic => (w_in, dw_in, a_origin + w_in.cross(&(z * qd[k - 1])) * 2.0 + z * qdd[k - 1]),
+        };
+        data.omega[k] = w;
+        data.domega[k] = dw;
+        data.acc[k] = a;
+        data.joint_in_parent[k - 1] = x;
+        // Newton-Euler about the body origin: F = m a_c, N_origin = I_c dw + w x I_c w + c x F.
+        let b = &model.bodies[k - 1];
+        let a_com = a + dw.cross(&b.com) + w.cross(&w.cross(&b.com));
+        let f = a_com * b.mass;
+        data.force[k] = f;
+        data.torque[k] = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
+    }
+    // Backward pass: accumulate child wrenches (about each body origin).
+    let mut f_child = Vector3::zeros();
+    let mut n_child = Vector3::zeros();
+    for k in (1..=n).rev() {
+        let mut f = data.force[k];
+        let mut nn = data.torque[k];
+        if k < n {
+            let x = &data.joint_in_parent[k]; // body k+1 in body k
+            let f_c = x.rotation * f_child;
+            f += f_c;
+            nn += x.rotation * n_child + x.translation.cross(&f_c);
+        }
+        let z = model.axes[k - 1];
+        tau[k - 1] = match model.kinds[k - 1] {
+            JointKind::Revolute => nn.dot(&z),
+            JointKind::Prismatic => f.dot(&z),
+        };
+        f_child = f;
+        n_child = nn;
+    }
+}
