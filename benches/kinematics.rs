@@ -8,10 +8,18 @@ use rand::{rngs::SmallRng, Rng, SeedableRng};
 use std::hint::black_box;
 
 fn setup() -> (ps_model::Robot, Vec<[f64; 6]>) {
-    let robot = load_urdf(std::path::Path::new("robots/irb1600/irb1600_10_12.urdf"), &UrdfOptions::default()).unwrap();
+    let robot = load_urdf(
+        std::path::Path::new("robots/irb1600/irb1600_10_12.urdf"),
+        &UrdfOptions::default(),
+    )
+    .unwrap();
     let mut rng = SmallRng::seed_from_u64(1);
     let qs = (0..1024)
-        .map(|_| std::array::from_fn(|i| rng.random_range(robot.joints[i].lower * 0.9..robot.joints[i].upper * 0.9)))
+        .map(|_| {
+            std::array::from_fn(|i| {
+                rng.random_range(robot.joints[i].lower * 0.9..robot.joints[i].upper * 0.9)
+            })
+        })
         .collect();
     (robot, qs)
 }
@@ -48,7 +56,11 @@ fn bench(c: &mut Criterion) {
     c.bench_function("ik_one_config_nearest_seed", |b| {
         b.iter(|| {
             i = (i + 1) & 1023;
-            black_box(solver.solve_config(black_box(&poses[i]), configs[i], &qs[i]).ok())
+            black_box(
+                solver
+                    .solve_config(black_box(&poses[i]), configs[i], &qs[i])
+                    .ok(),
+            )
         })
     });
 }

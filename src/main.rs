@@ -17,7 +17,13 @@ use cmd::common::CliError;
 /// Exit codes: 0 success, 1 the job ran and the answer is negative (no IK solution, an infeasible
 /// placement, no feasible placement), 2 bad input or usage.
 #[derive(Parser, Debug)]
-#[command(name = "placement-scan", version, about, long_about, max_term_width = 100)]
+#[command(
+    name = "placement-scan",
+    version,
+    about,
+    long_about,
+    max_term_width = 100
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -29,15 +35,18 @@ enum Command {
     Fk(cmd::fk::FkArgs),
     /// Inverse kinematics: every joint solution of a flange pose, with its arm configuration.
     Ik(cmd::ik::IkArgs),
+    /// Joint torques, motor power and total motor energy of a recorded joint trajectory (CSV).
+    Energy(cmd::energy::EnergyArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["fk", "ik", "help"];
+const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "help"];
 
 fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // `placement-scan ROBOT.urdf ...` is `placement-scan scan ROBOT.urdf ...`.
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) && SUBCOMMANDS.contains(&"scan") {
+        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) && SUBCOMMANDS.contains(&"scan")
+        {
             args.insert(1, "scan".into());
         }
     }
@@ -45,6 +54,7 @@ fn main() {
     let result = match &cli.command {
         Command::Fk(a) => cmd::fk::run(a),
         Command::Ik(a) => cmd::ik::run(a),
+        Command::Energy(a) => cmd::energy::run(a),
     };
     if let Err(CliError { message, code }) = result {
         eprintln!("error: {message}");

@@ -13,7 +13,10 @@ pub fn parse_length_m(text: &str, default_unit_m: f64) -> Result<f64, String> {
     } else {
         (t, default_unit_m)
     };
-    let v: f64 = num.trim().parse().map_err(|_| format!("'{text}' is not a length (write e.g. 20mm or 0.02m)"))?;
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{text}' is not a length (write e.g. 20mm or 0.02m)"))?;
     if !v.is_finite() {
         return Err(format!("'{text}' is not a finite length"));
     }
@@ -26,11 +29,18 @@ pub fn parse_angle_rad(text: &str) -> Result<f64, String> {
     let v = if let Some(n) = t.strip_suffix("rad") {
         n.trim().parse::<f64>().ok()
     } else {
-        t.strip_suffix("deg").unwrap_or(t).trim().parse::<f64>().ok().map(f64::to_radians)
+        t.strip_suffix("deg")
+            .unwrap_or(t)
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .map(f64::to_radians)
     };
     match v {
         Some(v) if v.is_finite() => Ok(v),
-        _ => Err(format!("'{text}' is not an angle (degrees by default, or with a rad suffix)")),
+        _ => Err(format!(
+            "'{text}' is not an angle (degrees by default, or with a rad suffix)"
+        )),
     }
 }
 
@@ -46,22 +56,33 @@ pub fn parse_duration_s(text: &str) -> Result<f64, String> {
     };
     match num.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v * scale),
-        _ => Err(format!("'{text}' is not a positive duration (write e.g. 4ms or 0.004s)")),
+        _ => Err(format!(
+            "'{text}' is not a positive duration (write e.g. 4ms or 0.004s)"
+        )),
     }
 }
 
 /// A comma-separated list parsed item by item.
-pub fn parse_list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
+pub fn parse_list<T>(
+    text: &str,
+    item: impl Fn(&str) -> Result<T, String>,
+) -> Result<Vec<T>, String> {
     text.split(',').map(|s| item(s.trim())).collect()
 }
 
 /// A comma-separated list of exactly `n` plain numbers.
 pub fn parse_numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {
     let v = parse_list(text, |s| {
-        s.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("'{s}' in {what} is not a finite number"))
+        s.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("'{s}' in {what} is not a finite number"))
     })?;
     if v.len() != n {
-        return Err(format!("{what} needs {n} comma-separated numbers, got {}", v.len()));
+        return Err(format!(
+            "{what} needs {n} comma-separated numbers, got {}",
+            v.len()
+        ));
     }
     Ok(v)
 }
@@ -79,7 +100,10 @@ mod tests {
         assert_eq!(parse_angle_rad("0.5rad").unwrap(), 0.5);
         assert_eq!(parse_duration_s("4ms").unwrap(), 0.004);
         assert!(parse_duration_s("-1").is_err());
-        assert_eq!(parse_numbers("1, 2,3", 3, "x").unwrap(), vec![1.0, 2.0, 3.0]);
+        assert_eq!(
+            parse_numbers("1, 2,3", 3, "x").unwrap(),
+            vec![1.0, 2.0, 3.0]
+        );
         assert!(parse_numbers("1,2", 3, "x").is_err());
     }
 }

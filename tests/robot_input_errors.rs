@@ -26,14 +26,25 @@ fn not_a_serial_chain() {
 #[test]
 fn unknown_tip() {
     let urdf = bundled_urdf();
-    let o = run(&["fk", urdf.to_str().unwrap(), "--joints", "0,0,0,0,0,0", "--tip", "flange9"]);
+    let o = run(&[
+        "fk",
+        urdf.to_str().unwrap(),
+        "--joints",
+        "0,0,0,0,0,0",
+        "--tip",
+        "flange9",
+    ]);
     assert_input_error(&o, &urdf, &["unknown tip link 'flange9'", "tool0"]);
 }
 
 #[test]
 fn moving_link_without_inertial() {
     let (_d, urdf) = broken_robot("<mass value=\"28.0\"/>", "<mass value=\"0\"/>");
-    assert_input_error(&fk(&urdf), &urdf, &["link 'link_2'", "no <inertial>", "fix:"]);
+    assert_input_error(
+        &fk(&urdf),
+        &urdf,
+        &["link 'link_2'", "no <inertial>", "fix:"],
+    );
 }
 
 #[test]
@@ -45,7 +56,11 @@ fn negative_mass() {
 #[test]
 fn inertia_violating_the_triangle_inequality() {
     let (_d, urdf) = broken_robot("ixx=\"0.990267\"", "ixx=\"5.0\"");
-    assert_input_error(&fk(&urdf), &urdf, &["link 'link_2' <inertial>", "triangle inequality"]);
+    assert_input_error(
+        &fk(&urdf),
+        &urdf,
+        &["link 'link_2' <inertial>", "triangle inequality"],
+    );
 }
 
 #[test]
@@ -56,35 +71,70 @@ fn nan_value() {
 
 #[test]
 fn lower_limit_above_upper() {
-    let (_d, urdf) = broken_robot("<limit lower=\"-4.101523742187\" upper=\"0.959931088597\"", "<limit lower=\"0.959931088597\" upper=\"-4.101523742187\"");
-    assert_input_error(&fk(&urdf), &urdf, &["joint 'joint_3' <limit>", "above upper limit"]);
+    let (_d, urdf) = broken_robot(
+        "<limit lower=\"-4.101523742187\" upper=\"0.959931088597\"",
+        "<limit lower=\"0.959931088597\" upper=\"-4.101523742187\"",
+    );
+    assert_input_error(
+        &fk(&urdf),
+        &urdf,
+        &["joint 'joint_3' <limit>", "above upper limit"],
+    );
 }
 
 #[test]
 fn missing_mesh_file() {
     let (_d, urdf) = broken_robot("meshes/link_5_collision.stl", "meshes/missing.stl");
-    assert_input_error(&fk(&urdf), &urdf, &["link 'link_5'", "mesh file not found", "missing.stl"]);
+    assert_input_error(
+        &fk(&urdf),
+        &urdf,
+        &["link 'link_5'", "mesh file not found", "missing.stl"],
+    );
 }
 
 #[test]
 fn unresolvable_package_path() {
-    let (_d, urdf) = broken_robot("meshes/link_5_collision.stl", "package://nowhere/meshes/link_5_collision.stl");
-    assert_input_error(&fk(&urdf), &urdf, &["mesh file not found", "--package-path"]);
+    let (_d, urdf) = broken_robot(
+        "meshes/link_5_collision.stl",
+        "package://nowhere/meshes/link_5_collision.stl",
+    );
+    assert_input_error(
+        &fk(&urdf),
+        &urdf,
+        &["mesh file not found", "--package-path"],
+    );
 }
 
 #[test]
 fn package_path_resolves() {
-    let (d, urdf) = broken_robot("meshes/link_5_collision.stl", "package://irb1600/meshes/link_5_collision.stl");
+    let (d, urdf) = broken_robot(
+        "meshes/link_5_collision.stl",
+        "package://irb1600/meshes/link_5_collision.stl",
+    );
     let pkgroot = d.path().join("pkgs");
-    copy_dir(d.path().join("meshes").as_path(), &pkgroot.join("irb1600/meshes"));
-    let o = run(&["fk", urdf.to_str().unwrap(), "--joints", "0,0,0,0,0,0", "--package-path", pkgroot.to_str().unwrap()]);
+    copy_dir(
+        d.path().join("meshes").as_path(),
+        &pkgroot.join("irb1600/meshes"),
+    );
+    let o = run(&[
+        "fk",
+        urdf.to_str().unwrap(),
+        "--joints",
+        "0,0,0,0,0,0",
+        "--package-path",
+        pkgroot.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
 #[test]
 fn unreadable_file() {
     let o = run(&["fk", "does/not/exist.urdf", "--joints", "0,0,0,0,0,0"]);
-    assert_input_error(&o, std::path::Path::new("exist.urdf"), &["cannot read the URDF"]);
+    assert_input_error(
+        &o,
+        std::path::Path::new("exist.urdf"),
+        &["cannot read the URDF"],
+    );
 }
 
 #[test]

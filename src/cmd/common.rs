@@ -14,11 +14,17 @@ pub struct CliError {
 
 impl CliError {
     pub fn usage(message: impl Into<String>) -> CliError {
-        CliError { message: message.into(), code: 2 }
+        CliError {
+            message: message.into(),
+            code: 2,
+        }
     }
     /// The command ran, and the answer is "no" (no IK solution, infeasible placement, ...).
     pub fn negative(message: impl Into<String>) -> CliError {
-        CliError { message: message.into(), code: 1 }
+        CliError {
+            message: message.into(),
+            code: 1,
+        }
     }
 }
 
@@ -30,7 +36,10 @@ impl fmt::Display for CliError {
 
 impl From<ps_model::InputError> for CliError {
     fn from(e: ps_model::InputError) -> Self {
-        CliError { message: e.to_string(), code: 2 }
+        CliError {
+            message: e.to_string(),
+            code: 2,
+        }
     }
 }
 
@@ -51,7 +60,10 @@ pub struct RobotArgs {
 
 impl RobotArgs {
     pub fn urdf_options(&self) -> UrdfOptions {
-        UrdfOptions { tip: self.tip.clone(), package_paths: self.package_paths.clone() }
+        UrdfOptions {
+            tip: self.tip.clone(),
+            package_paths: self.package_paths.clone(),
+        }
     }
 }
 
@@ -74,17 +86,21 @@ pub fn tool_choice(arg: &Option<String>, default: ToolChoice) -> ToolChoice {
     }
 }
 
-pub fn load_setup(robot: &RobotArgs, payload: Option<&PayloadArgs>, tool_default: ToolChoice, tool_arg: &Option<String>) -> Result<RobotSetup, CliError> {
+pub fn load_setup(
+    robot: &RobotArgs,
+    payload: Option<&PayloadArgs>,
+    tool_default: ToolChoice,
+    tool_arg: &Option<String>,
+) -> Result<RobotSetup, CliError> {
     let drives = match payload.and_then(|p| p.drives.clone()) {
         Some(p) => DrivesChoice::File(p),
         None if payload.is_some() => DrivesChoice::BesideUrdf,
         None => DrivesChoice::None,
     };
-    Ok(RobotSetup::load(&robot.urdf, &robot.urdf_options(), &drives, &tool_choice(tool_arg, tool_default))?)
-}
-
-/// Formats a float so that it reads back to the same value (Rust's shortest round-trip form).
-#[inline]
-pub fn exact(v: f64) -> String {
-    format!("{v}")
+    Ok(RobotSetup::load(
+        &robot.urdf,
+        &robot.urdf_options(),
+        &drives,
+        &tool_choice(tool_arg, tool_default),
+    )?)
 }

@@ -35,9 +35,14 @@ pub fn run(args: &IkArgs) -> CliResult {
     let v = parse_numbers(&args.pose, 7, "--pose").map_err(CliError::usage)?;
     let qn = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5] + v[6] * v[6]).sqrt();
     if (qn - 1.0).abs() > 1e-6 {
-        return Err(CliError::usage(format!("--pose: the quaternion has norm {qn:.9}, not 1: normalise it (w, x, y, z)")));
+        return Err(CliError::usage(format!(
+            "--pose: the quaternion has norm {qn:.9}, not 1: normalise it (w, x, y, z)"
+        )));
     }
-    let target = Pose::from_position_quaternion([v[0], v[1], v[2]], [v[3] / qn, v[4] / qn, v[5] / qn, v[6] / qn]);
+    let target = Pose::from_position_quaternion(
+        [v[0], v[1], v[2]],
+        [v[3] / qn, v[4] / qn, v[5] / qn, v[6] / qn],
+    );
     let seed = match &args.seed {
         Some(s) => parse_joints(s, robot.dof())?,
         None => vec![0.0; robot.dof()],
@@ -50,11 +55,18 @@ pub fn run(args: &IkArgs) -> CliResult {
             solver.solve_all(&target, &seed6, &mut out);
             out.as_slice()
                 .iter()
-                .map(|s| Row { q: s.q.to_vec(), config: s.config.to_string(), singular: s.singularity.describe() })
+                .map(|s| Row {
+                    q: s.q.to_vec(),
+                    config: s.config.to_string(),
+                    singular: s.singularity.describe(),
+                })
                 .collect()
         }
         Err(why) => {
-            eprintln!("note: not an OPW arm ({}); using numerical IK from several seeds", why.0);
+            eprintln!(
+                "note: not an OPW arm ({}); using numerical IK from several seeds",
+                why.0
+            );
             numerical_solutions(&chain, robot, &target, &seed)
         }
     };
@@ -75,8 +87,15 @@ pub fn run(args: &IkArgs) -> CliResult {
         println!("{}", serde_json::json!({ "solutions": sols }));
     } else {
         for r in &rows {
-            let joints: Vec<String> = r.q.iter().map(|v| format!("{:10.5}", v.to_degrees())).collect();
-            let sing = if r.singular.is_empty() { String::new() } else { format!("  singular ({})", r.singular) };
+            let joints: Vec<String> =
+                r.q.iter()
+                    .map(|v| format!("{:10.5}", v.to_degrees()))
+                    .collect();
+            let sing = if r.singular.is_empty() {
+                String::new()
+            } else {
+                format!("  singular ({})", r.singular)
+            };
             println!("{:<16} {} deg{}", r.config, joints.join(" "), sing);
         }
     }
@@ -87,9 +106,22 @@ pub fn run(args: &IkArgs) -> CliResult {
 }
 
 /// Numerical IK from the seed and a fixed set of spread-out seeds; distinct solutions only.
-fn numerical_solutions(chain: &Chain, robot: &ps_model::Robot, target: &Pose, seed: &[f64]) -> Vec<Row> {
-    let lower: Vec<f64> = robot.joints.iter().map(|j| j.lower.max(-4.0 * std::f64::consts::PI)).collect();
-    let upper: Vec<f64> = robot.joints.iter().map(|j| j.upper.min(4.0 * std::f64::consts::PI)).collect();
+fn numerical_solutions(
+    chain: &Chain,
+    robot: &ps_model::Robot,
+    target: &Pose,
+    seed: &[f64],
+) -> Vec<Row> {
+    let lower: Vec<f64> = robot
+        .joints
+        .iter()
+        .map(|j| j.lower.max(-4.0 * std::f64::consts::PI))
+        .collect();
+    let upper: Vec<f64> = robot
+        .joints
+        .iter()
+        .map(|j| j.upper.min(4.0 * std::f64::consts::PI))
+        .collect();
     let ik = NumericalIk::default();
     let mut seeds = vec![seed.to_vec()];
     let mut state: u64 = 12345;
@@ -97,7 +129,9 @@ fn numerical_solutions(chain: &Chain, robot: &ps_model::Robot, target: &Pose, se
         seeds.push(
             (0..robot.dof())
                 .map(|i| {
-                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
                     lower[i] + (upper[i] - lower[i]) * ((state >> 11) as f64 / (1u64 << 53) as f64)
                 })
                 .collect(),
@@ -106,8 +140,15 @@ fn numerical_solutions(chain: &Chain, robot: &ps_model::Robot, target: &Pose, se
     let mut rows: Vec<Row> = Vec::new();
     for s in seeds {
         if let Ok(q) = ik.solve(chain, &lower, &upper, target, &s) {
-            if !rows.iter().any(|r| r.q.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6)) {
-                rows.push(Row { q, config: "numerical".into(), singular: String::new() });
+            if !rows
+                .iter()
+                .any(|r| r.q.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6))
+            {
+                rows.push(Row {
+                    q,
+                    config: "numerical".into(),
+                    singular: String::new(),
+                });
             }
         }
     }

@@ -42,7 +42,11 @@ impl JointTrajectory {
         for k in 1..n - 1 {
             let (hm, hp) = (self.t[k] - self.t[k - 1], self.t[k + 1] - self.t[k]);
             for i in 0..d {
-                let (a, b, c) = (self.q[(k - 1) * d + i], self.q[k * d + i], self.q[(k + 1) * d + i]);
+                let (a, b, c) = (
+                    self.q[(k - 1) * d + i],
+                    self.q[k * d + i],
+                    self.q[(k + 1) * d + i],
+                );
                 let (sm, sp) = ((b - a) / hm, (c - b) / hp);
                 self.qd[k * d + i] = (sm * hp + sp * hm) / (hm + hp);
                 self.qdd[k * d + i] = 2.0 * (sp - sm) / (hm + hp);
@@ -124,7 +128,13 @@ impl EnergyWorkspace {
         let n = model.dof();
         EnergyWorkspace {
             data: model.new_data(),
-            out: SampleOutput { tau: vec![0.0; n], tau_motor: vec![0.0; n], p_axis: vec![0.0; n], p_total: 0.0, energy: 0.0 },
+            out: SampleOutput {
+                tau: vec![0.0; n],
+                tau_motor: vec![0.0; n],
+                p_axis: vec![0.0; n],
+                p_total: 0.0,
+                energy: 0.0,
+            },
             prev_t: 0.0,
             prev_p_total: 0.0,
             prev_p_axis: vec![0.0; n],
@@ -145,14 +155,27 @@ impl EnergyWorkspace {
         self.count = 0;
         self.out.energy = 0.0;
         self.peak_p = f64::NEG_INFINITY;
-        for v in [&mut self.energy_axis, &mut self.tau_sq_int, &mut self.tm_sq_int, &mut self.peak_tm] {
+        for v in [
+            &mut self.energy_axis,
+            &mut self.tau_sq_int,
+            &mut self.tm_sq_int,
+            &mut self.peak_tm,
+        ] {
             v.iter_mut().for_each(|x| *x = 0.0);
         }
     }
 
     /// Adds one sample at time `t` (increasing); results of this sample are in `self.out`.
     #[inline]
-    pub fn push(&mut self, model: &DynamicsModel, power: &PowerModel, t: f64, q: &[f64], qd: &[f64], qdd: &[f64]) {
+    pub fn push(
+        &mut self,
+        model: &DynamicsModel,
+        power: &PowerModel,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+    ) {
         let o = &mut self.out;
         rnea(model, &mut self.data, q, qd, qdd, &mut o.tau);
         o.p_total = power.axis_power(&o.tau, qd, qdd, &mut o.tau_motor, &mut o.p_axis);
@@ -164,7 +187,8 @@ impl EnergyWorkspace {
             let h = 0.5 * (t - self.prev_t);
             o.energy += h * (o.p_total + self.prev_p_total);
             for i in 0..n {
-                self.energy_axis[i] += h * (power.axis_share(o.p_axis[i]) + power.axis_share(self.prev_p_axis[i]));
+                self.energy_axis[i] +=
+                    h * (power.axis_share(o.p_axis[i]) + power.axis_share(self.prev_p_axis[i]));
                 self.tau_sq_int[i] += h * (o.tau[i] * o.tau[i] + self.prev_tau_sq[i]);
                 self.tm_sq_int[i] += h * (o.tau_motor[i] * o.tau_motor[i] + self.prev_tm_sq[i]);
             }
@@ -207,7 +231,11 @@ impl EnergyWorkspace {
 
     pub fn summary(&self, power: &PowerModel) -> EnergySummary {
         let d = self.duration_s();
-        let rms = |v: &[f64]| v.iter().map(|x| if d > 0.0 { (x / d).sqrt() } else { 0.0 }).collect::<Vec<_>>();
+        let rms = |v: &[f64]| {
+            v.iter()
+                .map(|x| if d > 0.0 { (x / d).sqrt() } else { 0.0 })
+                .collect::<Vec<_>>()
+        };
         EnergySummary {
             energy_j: self.out.energy,
             energy_axis_j: self.energy_axis.clone(),

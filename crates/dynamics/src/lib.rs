@@ -7,8 +7,14 @@
 
 pub mod drive;
 pub mod energy;
+pub mod export;
 pub mod rnea;
 
 pub use drive::{PowerModel, Regen};
-pub use energy::{trajectory_energy, EnergySummary, EnergyWorkspace, JointTrajectory, SampleOutput};
-pub use rnea::{gravity_torques, mass_matrix, rnea, rnea_with_gravity, DynamicsData, DynamicsModel, STANDARD_GRAVITY};
+pub use energy::{
+    trajectory_energy, EnergySummary, EnergyWorkspace, JointTrajectory, SampleOutput,
+};
+pub use rnea::{
+    gravity_torques, mass_matrix, rnea, rnea_with_gravity, DynamicsData, DynamicsModel,
+    STANDARD_GRAVITY,
+};

@@ -56,7 +56,8 @@ impl DynamicsModel {
                 let mut inertial = robot.bodies[k].inertial;
                 if k == n {
                     if let Some(t) = tool.filter(|t| t.inertial.mass > 0.0) {
-                        inertial = inertial.combined(&t.inertial.transformed(&robot.tip_in_last_body));
+                        inertial =
+                            inertial.combined(&t.inertial.transformed(&robot.tip_in_last_body));
                     }
                 }
                 body_dyn(&inertial)
@@ -79,7 +80,11 @@ impl DynamicsModel {
     /// Mass properties of moving body `k` (1-based) as used here (tool included on the last).
     pub fn body_inertial(&self, k: usize) -> Inertial {
         let b = &self.bodies[k - 1];
-        Inertial { mass: b.mass, com: b.com, inertia_com: b.inertia_com }
+        Inertial {
+            mass: b.mass,
+            com: b.com,
+            inertia_com: b.inertia_com,
+        }
     }
 
     pub fn new_data(&self) -> DynamicsData {
@@ -99,13 +104,24 @@ impl DynamicsModel {
 }
 
 fn body_dyn(i: &Inertial) -> BodyDyn {
-    BodyDyn { mass: i.mass, com: i.com, inertia_com: i.inertia_com }
+    BodyDyn {
+        mass: i.mass,
+        com: i.com,
+        inertia_com: i.inertia_com,
+    }
 }
 
 /// Joint torques (N·m, or N for prismatic joints) for joint positions `q`, velocities `qd` and
 /// accelerations `qdd`, gravity and the tool included; friction and motor inertia excluded.
 #[inline]
-pub fn rnea(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) {
+pub fn rnea(
+    model: &DynamicsModel,
+    data: &mut DynamicsData,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    tau: &mut [f64],
+) {
     rnea_with_gravity(model, data, q, qd, qdd, &model.gravity_in_base, tau);
 }
 
@@ -117,7 +133,12 @@ pub fn gravity_torques(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64]
 }
 
 /// Joint-space mass matrix M(q) (n x n), one RNEA column per joint (qd = 0, no gravity).
-pub fn mass_matrix(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], m: &mut DMatrix<f64>) {
+pub fn mass_matrix(
+    model: &DynamicsModel,
+    data: &mut DynamicsData,
+    q: &[f64],
+    m: &mut DMatrix<f64>,
+) {
     let n = model.dof();
     let zero = std::mem::take(&mut data.zero);
     let mut unit = std::mem::take(&mut data.unit);
@@ -162,9 +183,17 @@ pub fn rnea_with_gravity(
         let (w, dw, a) = match model.kinds[k - 1] {
             JointKind::Revolute => {
                 let w = w_in + z * qd[k - 1];
-                (w, dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])), a_origin)
+                (
+                    w,
+                    dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])),
+                    a_origin,
+                )
             }
-            JointKind::Prismatic => (w_in, dw_in, a_origin + w_in.cross(&(z * qd[k - 1])) * 2.0 + z * qdd[k - 1]),
+            JointKind::Prismatic => (
+                w_in,
+                dw_in,
+                a_origin + w_in.cross(&(z * qd[k - 1])) * 2.0 + z * qdd[k - 1],
+            ),
         };
         data.omega[k] = w;
         data.domega[k] = dw;

@@ -6,8 +6,16 @@ use std::path::PathBuf;
 
 fn drives() -> (ps_model::Robot, Drives) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let robot = load_urdf(&root.join("robots/irb1600/irb1600_10_12.urdf"), &UrdfOptions::default()).unwrap();
-    let d = Drives::load(&root.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
+    let robot = load_urdf(
+        &root.join("robots/irb1600/irb1600_10_12.urdf"),
+        &UrdfOptions::default(),
+    )
+    .unwrap();
+    let d = Drives::load(
+        &root.join("robots/irb1600/irb1600_10_12.drives.toml"),
+        &robot,
+    )
+    .unwrap();
     (robot, d)
 }
 
@@ -26,7 +34,11 @@ fn zero_speed_gives_copper_and_drive_loss_only() {
         assert!((tm[i] - tm_expected).abs() < 1e-12);
         let current = tm_expected / a.torque_constant_nm_per_a;
         let expected = 3.0 * a.winding_resistance_ohm * current * current + a.drive_loss_w;
-        assert!((p[i] - expected).abs() < 1e-9, "axis {i}: {} vs {expected}", p[i]);
+        assert!(
+            (p[i] - expected).abs() < 1e-9,
+            "axis {i}: {} vs {expected}",
+            p[i]
+        );
     }
 }
 
@@ -40,7 +52,10 @@ fn friction_and_torque_are_continuous_through_zero_speed() {
         pm.axis_power(&tau, &[eps; 6], &[0.0; 6], &mut tm_a, &mut p);
         pm.axis_power(&tau, &[-eps; 6], &[0.0; 6], &mut tm_b, &mut p);
         for i in 0..6 {
-            assert!((tm_a[i] - tm_b[i]).abs() < 1e-3 * eps * 1e6, "axis {i} jumps at zero speed");
+            assert!(
+                (tm_a[i] - tm_b[i]).abs() < 1e-3 * eps * 1e6,
+                "axis {i} jumps at zero speed"
+            );
         }
     }
     // Without load the motor torque is friction alone, odd in speed.
@@ -56,7 +71,10 @@ fn regeneration_policies_are_ordered_on_a_braking_trajectory() {
     let (robot, d) = drives();
     let model = DynamicsModel::new(&robot, Some(&ps_model::Tool::bundled_default()));
     // Swing axes 1-3 out and back with strong decelerations: braking phases.
-    let mut tr = JointTrajectory { dof: 6, ..Default::default() };
+    let mut tr = JointTrajectory {
+        dof: 6,
+        ..Default::default()
+    };
     let dt = 0.004;
     for k in 0..=500 {
         let t = k as f64 * dt;
@@ -67,9 +85,14 @@ fn regeneration_policies_are_ordered_on_a_braking_trajectory() {
         }
     }
     tr.differentiate();
-    let e = |regen| trajectory_energy(&model, &PowerModel::new(Some(&d), regen), &tr, |_, _| {}).energy_j;
+    let e = |regen| {
+        trajectory_energy(&model, &PowerModel::new(Some(&d), regen), &tr, |_, _| {}).energy_j
+    };
     let (full, bus, none) = (e(Regen::Full), e(Regen::DcBus), e(Regen::None));
-    assert!(full < bus && bus < none, "full {full} dc-bus {bus} none {none}");
+    assert!(
+        full < bus && bus < none,
+        "full {full} dc-bus {bus} none {none}"
+    );
     // Mechanical-only model (no drives) is reported as such.
     assert!(!PowerModel::new(None, Regen::DcBus).has_drives());
 }

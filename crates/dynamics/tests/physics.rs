@@ -14,7 +14,11 @@ fn repo() -> PathBuf {
 }
 
 fn bundled() -> (Robot, Tool) {
-    let r = load_urdf(&repo().join("robots/irb1600/irb1600_10_12.urdf"), &UrdfOptions::default()).unwrap();
+    let r = load_urdf(
+        &repo().join("robots/irb1600/irb1600_10_12.urdf"),
+        &UrdfOptions::default(),
+    )
+    .unwrap();
     (r, Tool::bundled_default())
 }
 
@@ -58,7 +62,11 @@ impl Lagrangian<'_> {
         (1..=n)
             .map(|k| {
                 let b = self.model.body_inertial(k);
-                -b.mass * self.model.gravity_in_base.dot(&bodies[k].transform_point(&b.com))
+                -b.mass
+                    * self
+                        .model
+                        .gravity_in_base
+                        .dot(&bodies[k].transform_point(&b.com))
             })
             .sum()
     }
@@ -72,16 +80,21 @@ impl Lagrangian<'_> {
     fn torques(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
         let n = q.len();
         let h = 1e-6;
-        let shift = |q: &[f64], d: &[f64], s: f64| q.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>();
+        let shift = |q: &[f64], d: &[f64], s: f64| {
+            q.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>()
+        };
         let m = self.mass_matrix(q);
-        let mdot = (self.mass_matrix(&shift(q, qd, h)) - self.mass_matrix(&shift(q, qd, -h))) / (2.0 * h);
+        let mdot =
+            (self.mass_matrix(&shift(q, qd, h)) - self.mass_matrix(&shift(q, qd, -h))) / (2.0 * h);
         let v = DVector::from_column_slice(qd);
         let mut tau = &m * DVector::from_column_slice(qdd) + mdot * &v;
         for i in 0..n {
             let mut e = vec![0.0; n];
             e[i] = 1.0;
-            let dt = (self.kinetic(&shift(q, &e, h), qd) - self.kinetic(&shift(q, &e, -h), qd)) / (2.0 * h);
-            let dv = (self.potential(&shift(q, &e, h)) - self.potential(&shift(q, &e, -h))) / (2.0 * h);
+            let dt = (self.kinetic(&shift(q, &e, h), qd) - self.kinetic(&shift(q, &e, -h), qd))
+                / (2.0 * h);
+            let dv =
+                (self.potential(&shift(q, &e, h)) - self.potential(&shift(q, &e, -h))) / (2.0 * h);
             tau[i] += dv - dt;
         }
         tau
@@ -89,9 +102,19 @@ impl Lagrangian<'_> {
 }
 
 fn random_state(rng: &mut SmallRng, robot: &Robot) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let q = robot.joints.iter().map(|j| rng.random_range(j.lower..j.upper)).collect();
-    let qd = robot.joints.iter().map(|j| rng.random_range(-j.speed_limit..j.speed_limit)).collect();
-    let qdd = (0..robot.dof()).map(|_| rng.random_range(-10.0..10.0)).collect();
+    let q = robot
+        .joints
+        .iter()
+        .map(|j| rng.random_range(j.lower..j.upper))
+        .collect();
+    let qd = robot
+        .joints
+        .iter()
+        .map(|j| rng.random_range(-j.speed_limit..j.speed_limit))
+        .collect();
+    let qdd = (0..robot.dof())
+        .map(|_| rng.random_range(-10.0..10.0))
+        .collect();
     (q, qd, qdd)
 }
 
@@ -100,7 +123,10 @@ fn rnea_matches_the_lagrangian_form() {
     let (robot, tool) = bundled();
     let model = DynamicsModel::new(&robot, Some(&tool));
     let mut data = model.new_data();
-    let lag = Lagrangian { chain: Chain::new(&robot), model: &model };
+    let lag = Lagrangian {
+        chain: Chain::new(&robot),
+        model: &model,
+    };
     let mut rng = SmallRng::seed_from_u64(5);
     let mut tau = vec![0.0; 6];
     for _ in 0..50 {
@@ -110,7 +136,12 @@ fn rnea_matches_the_lagrangian_form() {
         let scale = reference.norm().max(1.0);
         for i in 0..6 {
             let err = (tau[i] - reference[i]).abs() / scale;
-            assert!(err < 1e-6, "axis {i}: rnea {} vs lagrange {} (rel {err:.2e})", tau[i], reference[i]);
+            assert!(
+                err < 1e-6,
+                "axis {i}: rnea {} vs lagrange {} (rel {err:.2e})",
+                tau[i],
+                reference[i]
+            );
         }
         // The mass matrix from RNEA columns equals the Jacobian form, and is symmetric positive definite.
         let mut m = DMatrix::zeros(6, 6);
@@ -133,17 +164,31 @@ fn gravity_torques_at_zero_pose_match_a_hand_computation() {
     // the weight of bodies k..6; gravity (0, 0, -m g) at x-offset dx from the axis exerts a torque
     // about +y of (r x F)_y = z F_x - x F_z = dx * m * g, so the joint must supply -dx * m * g.
     let joints_x = [0.0, 0.150, 0.150, 0.450, 0.750, 0.815];
-    let com_x: Vec<f64> = (1..=6).map(|k| joints_x[k - 1] + robot.bodies[k].inertial.com.x).collect();
+    let com_x: Vec<f64> = (1..=6)
+        .map(|k| joints_x[k - 1] + robot.bodies[k].inertial.com.x)
+        .collect();
     let mass: Vec<f64> = (1..=6).map(|k| robot.bodies[k].inertial.mass).collect();
     let g = 9.81;
     for axis in [2usize, 3, 5] {
-        let expected: f64 = (axis..=6).map(|b| -mass[b - 1] * g * (com_x[b - 1] - joints_x[axis - 1])).sum();
-        assert!((tau[axis - 1] - expected).abs() < 1e-9, "axis {axis}: {} vs {expected}", tau[axis - 1]);
+        let expected: f64 = (axis..=6)
+            .map(|b| -mass[b - 1] * g * (com_x[b - 1] - joints_x[axis - 1]))
+            .sum();
+        assert!(
+            (tau[axis - 1] - expected).abs() < 1e-9,
+            "axis {axis}: {} vs {expected}",
+            tau[axis - 1]
+        );
     }
     // Axes 1, 4, 6 are vertical or along x: gravity along -z exerts nothing about z, and about x
     // (r x F)_x = y F_z - z F_y = -y m g, so the joint supplies +y m g (zero for y = 0).
     for axis in [1usize, 4, 6] {
-        let expected: f64 = if axis == 1 { 0.0 } else { (axis..=6).map(|b| mass[b - 1] * g * robot.bodies[b].inertial.com.y).sum() };
+        let expected: f64 = if axis == 1 {
+            0.0
+        } else {
+            (axis..=6)
+                .map(|b| mass[b - 1] * g * robot.bodies[b].inertial.com.y)
+                .sum()
+        };
         assert!((tau[axis - 1] - expected).abs() < 1e-9);
     }
 }
@@ -167,7 +212,10 @@ fn configurable_gravity_for_a_ceiling_mounted_robot() {
 fn smooth(robot: &Robot, dt: f64, duration: f64) -> JointTrajectory {
     let n = robot.dof();
     let steps = (duration / dt).round() as usize;
-    let mut tr = JointTrajectory { dof: n, ..Default::default() };
+    let mut tr = JointTrajectory {
+        dof: n,
+        ..Default::default()
+    };
     for k in 0..=steps {
         let t = k as f64 * dt;
         tr.t.push(t);
@@ -185,7 +233,10 @@ fn smooth(robot: &Robot, dt: f64, duration: f64) -> JointTrajectory {
 fn power_balance_without_friction() {
     let (robot, tool) = bundled();
     let model = DynamicsModel::new(&robot, Some(&tool));
-    let lag = Lagrangian { chain: Chain::new(&robot), model: &model };
+    let lag = Lagrangian {
+        chain: Chain::new(&robot),
+        model: &model,
+    };
     let power = PowerModel::new(None, Regen::Full);
     let mut errors = Vec::new();
     for dt in [0.01, 0.005, 0.0025] {
@@ -194,12 +245,20 @@ fn power_balance_without_friction() {
         let last = tr.len() - 1;
         let (q0, qd0, _) = tr.sample(0);
         let (q1, qd1, _) = tr.sample(last);
-        let delta = lag.kinetic(q1, qd1) + lag.potential(q1) - lag.kinetic(q0, qd0) - lag.potential(q0);
+        let delta =
+            lag.kinetic(q1, qd1) + lag.potential(q1) - lag.kinetic(q0, qd0) - lag.potential(q0);
         errors.push((e.energy_j - delta).abs());
-        assert!((e.energy_j - delta).abs() < 1e-3 * delta.abs().max(1.0), "dt {dt}: {} vs {delta}", e.energy_j);
+        assert!(
+            (e.energy_j - delta).abs() < 1e-3 * delta.abs().max(1.0),
+            "dt {dt}: {} vs {delta}",
+            e.energy_j
+        );
     }
     // Trapezoidal rule: the error shrinks (about 4x per halving).
-    assert!(errors[1] < errors[0] * 0.5 && errors[2] < errors[1] * 0.5, "{errors:?}");
+    assert!(
+        errors[1] < errors[0] * 0.5 && errors[2] < errors[1] * 0.5,
+        "{errors:?}"
+    );
 }
 
 #[test]
@@ -213,7 +272,10 @@ fn tool_mass_adds_to_the_last_body() {
 
 #[test]
 fn finite_difference_derivatives_are_second_order_on_non_uniform_grids() {
-    let mut tr = JointTrajectory { dof: 1, ..Default::default() };
+    let mut tr = JointTrajectory {
+        dof: 1,
+        ..Default::default()
+    };
     let mut t = 0.0;
     for k in 0..200 {
         tr.t.push(t);
@@ -225,7 +287,10 @@ fn finite_difference_derivatives_are_second_order_on_non_uniform_grids() {
         let t = tr.t[k];
         assert!((tr.qd[k] - 2.0 * (2.0 * t).cos()).abs() < 2e-4, "qd at {k}");
         if k > 0 && k + 1 < tr.len() {
-            assert!((tr.qdd[k] + 4.0 * (2.0 * t).sin()).abs() < 2e-2, "qdd at {k}");
+            assert!(
+                (tr.qdd[k] + 4.0 * (2.0 * t).sin()).abs() < 2e-2,
+                "qdd at {k}"
+            );
         }
     }
 }

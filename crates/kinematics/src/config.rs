@@ -34,7 +34,11 @@ pub struct Config {
 
 impl Config {
     /// The usual working configuration of a floor-mounted arm.
-    pub const DEFAULT: Config = Config { shoulder: Shoulder::Front, elbow: Elbow::Up, wrist: Wrist::NoFlip };
+    pub const DEFAULT: Config = Config {
+        shoulder: Shoulder::Front,
+        elbow: Elbow::Up,
+        wrist: Wrist::NoFlip,
+    };
 
     /// 0..8: shoulder * 4 + elbow * 2 + wrist (front, up, noflip = 0).
     pub fn index(&self) -> usize {
@@ -43,9 +47,17 @@ impl Config {
 
     pub fn from_index(i: usize) -> Config {
         Config {
-            shoulder: if i & 4 == 0 { Shoulder::Front } else { Shoulder::Back },
+            shoulder: if i & 4 == 0 {
+                Shoulder::Front
+            } else {
+                Shoulder::Back
+            },
             elbow: if i & 2 == 0 { Elbow::Up } else { Elbow::Down },
-            wrist: if i & 1 == 0 { Wrist::NoFlip } else { Wrist::Flip },
+            wrist: if i & 1 == 0 {
+                Wrist::NoFlip
+            } else {
+                Wrist::Flip
+            },
         }
     }
 

@@ -20,7 +20,13 @@ pub struct NumericalIk {
 
 impl Default for NumericalIk {
     fn default() -> Self {
-        NumericalIk { max_iterations: 200, tolerance_m: 1e-10, tolerance_rad: 1e-10, damping: 1e-4, max_step: 0.3 }
+        NumericalIk {
+            max_iterations: 200,
+            tolerance_m: 1e-10,
+            tolerance_rad: 1e-10,
+            damping: 1e-4,
+            max_step: 0.3,
+        }
     }
 }
 
@@ -34,9 +40,20 @@ pub struct NotConverged {
 
 impl NumericalIk {
     /// Solves `chain.tip_pose(q) == target` from `seed`, keeping `q` within `[lower, upper]`.
-    pub fn solve(&self, chain: &Chain, lower: &[f64], upper: &[f64], target: &Pose, seed: &[f64]) -> Result<Vec<f64>, NotConverged> {
+    pub fn solve(
+        &self,
+        chain: &Chain,
+        lower: &[f64],
+        upper: &[f64],
+        target: &Pose,
+        seed: &[f64],
+    ) -> Result<Vec<f64>, NotConverged> {
         let n = chain.dof();
-        let mut q: Vec<f64> = seed.iter().zip(lower.iter().zip(upper)).map(|(&s, (&l, &u))| s.clamp(l, u)).collect();
+        let mut q: Vec<f64> = seed
+            .iter()
+            .zip(lower.iter().zip(upper))
+            .map(|(&s, (&l, &u))| s.clamp(l, u))
+            .collect();
         let mut bodies = vec![Pose::IDENTITY; n + 1];
         let mut cols = vec![[0.0; 6]; n];
         let mut last = (f64::INFINITY, f64::INFINITY);
@@ -59,7 +76,10 @@ impl NumericalIk {
             let Some(y) = jjt.lu().solve(&e) else {
                 break;
             };
-            let mut step: Vec<f64> = cols.iter().map(|c| Vector6::from_column_slice(c).dot(&y)).collect();
+            let mut step: Vec<f64> = cols
+                .iter()
+                .map(|c| Vector6::from_column_slice(c).dot(&y))
+                .collect();
             let norm = step.iter().map(|s| s * s).sum::<f64>().sqrt();
             if norm > self.max_step {
                 step.iter_mut().for_each(|s| *s *= self.max_step / norm);
@@ -71,13 +91,21 @@ impl NumericalIk {
                 break;
             }
         }
-        Err(NotConverged { iterations: self.max_iterations, position_error_m: last.0, rotation_error_rad: last.1 })
+        Err(NotConverged {
+            iterations: self.max_iterations,
+            position_error_m: last.0,
+            rotation_error_rad: last.1,
+        })
     }
 }
 
 /// Axis times angle of the rotation `r`, accurate for small angles (where the skew part is used).
 fn rotation_error(r: &Matrix3<f64>) -> Vector3<f64> {
-    let vee = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) * 0.5;
+    let vee = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
     let s = vee.norm();
     let angle = s.atan2((r.trace() - 1.0) * 0.5);
     if angle > 3.0 {

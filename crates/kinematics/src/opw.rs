@@ -80,7 +80,11 @@ impl Default for IkSolutions {
     fn default() -> Self {
         IkSolutions {
             len: 0,
-            items: [IkSolution { q: [0.0; 6], config: Config::from_index(0), singularity: Singularity::default() }; 8],
+            items: [IkSolution {
+                q: [0.0; 6],
+                config: Config::from_index(0),
+                singularity: Singularity::default(),
+            }; 8],
         }
     }
 }
@@ -141,7 +145,10 @@ impl OpwSolver {
 
     pub fn from_chain(chain: &Chain, robot: &Robot) -> Result<OpwSolver, NotOpw> {
         if chain.dof() != 6 || robot.joints.iter().any(|j| j.kind != JointKind::Revolute) {
-            return Err(NotOpw(format!("OPW needs 6 revolute joints, the chain has {} joints", chain.dof())));
+            return Err(NotOpw(format!(
+                "OPW needs 6 revolute joints, the chain has {} joints",
+                chain.dof()
+            )));
         }
         let mut bodies = [Pose::IDENTITY; 7];
         chain.body_poses(&[0.0; 6], &mut bodies);
@@ -183,14 +190,19 @@ impl OpwSolver {
         for (k, uk) in [(4, u4), (5, u5), (6, u6)] {
             let d = (w - p(k)) - uk * (w - p(k)).dot(&uk);
             if d.norm() > GEOMETRY_TOL {
-                return Err(NotOpw(format!("axis {k} misses the wrist centre by {:.3e} m: no spherical wrist", d.norm())));
+                return Err(NotOpw(format!(
+                    "axis {k} misses the wrist centre by {:.3e} m: no spherical wrist",
+                    d.norm()
+                )));
             }
         }
         if u4.dot(&y).abs() > GEOMETRY_TOL {
             return Err(NotOpw("axis 4 is not perpendicular to axis 3".into()));
         }
         if u5.dot(&u4).abs() > GEOMETRY_TOL || u6.dot(&u5).abs() > GEOMETRY_TOL {
-            return Err(NotOpw("wrist axes are not mutually orthogonal in sequence".into()));
+            return Err(NotOpw(
+                "wrist axes are not mutually orthogonal in sequence".into(),
+            ));
         }
         let mut e = w - p(3);
         e -= y * e.dot(&y);
@@ -225,7 +237,15 @@ impl OpwSolver {
         let u6l = r4.transpose() * d6;
         offset[4] = u6l.x.atan2(u6l.z);
 
-        let params = OpwParameters { a1, a2, b, c1, c2, c3, c4 };
+        let params = OpwParameters {
+            a1,
+            a2,
+            b,
+            c1,
+            c2,
+            c3,
+            c4,
+        };
         let mut lower = [0.0; 6];
         let mut upper = [0.0; 6];
         for (i, j) in robot.joints.iter().enumerate() {
@@ -246,7 +266,9 @@ impl OpwSolver {
             k: a2.hypot(c3),
         };
         let flange0 = solver.fk_opw(&solver.theta_of(&[0.0; 6]));
-        solver.tip_in_opw_flange = flange0.inverse().compose(&solver.base_in_opw_base.compose(&tip0));
+        solver.tip_in_opw_flange = flange0
+            .inverse()
+            .compose(&solver.base_in_opw_base.compose(&tip0));
         solver.opw_flange_in_tip = solver.tip_in_opw_flange.inverse();
 
         // Verify: both FKs agree at pseudo-random joint vectors (a fixed LCG: deterministic).
@@ -254,7 +276,9 @@ impl OpwSolver {
         for _ in 0..64 {
             let mut q = [0.0; 6];
             for v in q.iter_mut() {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 *v = ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * TWO_PI;
             }
             let a = chain.tip_pose(&q);
@@ -290,7 +314,9 @@ impl OpwSolver {
 
     /// FK of the URDF tip in the robot base through the OPW model (equals the chain's FK).
     pub fn fk(&self, q: &[f64; 6]) -> Pose {
-        self.opw_base_in_base.compose(&self.fk_opw(&self.theta_of(q))).compose(&self.tip_in_opw_flange)
+        self.opw_base_in_base
+            .compose(&self.fk_opw(&self.theta_of(q)))
+            .compose(&self.tip_in_opw_flange)
     }
 
     /// The configuration of a joint vector (geometric, see [`Config`]).
@@ -299,14 +325,26 @@ impl OpwSolver {
         let p = &self.params;
         let t23 = t[1] + t[2];
         let x_wrist = p.a1 + p.c2 * t[1].sin() + p.a2 * t23.cos() + p.c3 * t23.sin();
-        let shoulder = if x_wrist >= 0.0 { Shoulder::Front } else { Shoulder::Back };
+        let shoulder = if x_wrist >= 0.0 {
+            Shoulder::Front
+        } else {
+            Shoulder::Back
+        };
         let bend_positive = wrap_pi(t[2] + self.phi3) >= 0.0;
         let elbow = match (shoulder, bend_positive) {
             (Shoulder::Front, true) | (Shoulder::Back, false) => Elbow::Up,
             _ => Elbow::Down,
         };
-        let wrist = if wrap_pi(t[4]) >= 0.0 { Wrist::NoFlip } else { Wrist::Flip };
-        Config { shoulder, elbow, wrist }
+        let wrist = if wrap_pi(t[4]) >= 0.0 {
+            Wrist::NoFlip
+        } else {
+            Wrist::Flip
+        };
+        Config {
+            shoulder,
+            elbow,
+            wrist,
+        }
     }
 
     /// All solutions within joint limits for the tip pose `tip_in_base`; each axis takes the turn
@@ -321,7 +359,8 @@ impl OpwSolver {
                     continue;
                 };
                 for wrist in [Wrist::NoFlip, Wrist::Flip] {
-                    let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, wrist, &seed_t);
+                    let (t456, wrist_singular) =
+                        self.wrist_angles(&target.rotation, &arm, wrist, &seed_t);
                     if wrist_singular && wrist == Wrist::Flip {
                         continue; // same joint vector as the no-flip solution
                     }
@@ -329,8 +368,16 @@ impl OpwSolver {
                     if let Ok(q) = self.to_joints(&t, seed) {
                         out.items[out.len] = IkSolution {
                             q,
-                            config: Config { shoulder, elbow, wrist },
-                            singularity: Singularity { wrist: wrist_singular, shoulder: arm.shoulder_singular, elbow: arm.elbow_singular },
+                            config: Config {
+                                shoulder,
+                                elbow,
+                                wrist,
+                            },
+                            singularity: Singularity {
+                                wrist: wrist_singular,
+                                shoulder: arm.shoulder_singular,
+                                elbow: arm.elbow_singular,
+                            },
                         };
                         out.len += 1;
                     }
@@ -342,27 +389,47 @@ impl OpwSolver {
     /// The solution of one configuration, each axis on the turn nearest to `seed` (for tracking a
     /// path: pass the previous sample).
     #[inline]
-    pub fn solve_config(&self, tip_in_base: &Pose, config: Config, seed: &[f64; 6]) -> Result<IkSolution, IkFailure> {
+    pub fn solve_config(
+        &self,
+        tip_in_base: &Pose,
+        config: Config,
+        seed: &[f64; 6],
+    ) -> Result<IkSolution, IkFailure> {
         let target = self.opw_target(tip_in_base);
         let seed_t = self.theta_of(seed);
-        let arm = self.arm_angles(&target, config.shoulder, config.elbow, &seed_t).ok_or(IkFailure::Unreachable)?;
-        let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
+        let arm = self
+            .arm_angles(&target, config.shoulder, config.elbow, &seed_t)
+            .ok_or(IkFailure::Unreachable)?;
+        let (t456, wrist_singular) =
+            self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
         let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
         let q = self.to_joints(&t, seed)?;
         Ok(IkSolution {
             q,
             config,
-            singularity: Singularity { wrist: wrist_singular, shoulder: arm.shoulder_singular, elbow: arm.elbow_singular },
+            singularity: Singularity {
+                wrist: wrist_singular,
+                shoulder: arm.shoulder_singular,
+                elbow: arm.elbow_singular,
+            },
         })
     }
 
     #[inline]
     fn opw_target(&self, tip_in_base: &Pose) -> Pose {
-        self.base_in_opw_base.compose(tip_in_base).compose(&self.opw_flange_in_tip)
+        self.base_in_opw_base
+            .compose(tip_in_base)
+            .compose(&self.opw_flange_in_tip)
     }
 
     #[inline]
-    fn arm_angles(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed_t: &[f64; 6]) -> Option<ArmAngles> {
+    fn arm_angles(
+        &self,
+        target: &Pose,
+        shoulder: Shoulder,
+        elbow: Elbow,
+        seed_t: &[f64; 6],
+    ) -> Option<ArmAngles> {
         let p = &self.params;
         let ez = target.rotation.column(2);
         let c = target.translation - ez * p.c4;
@@ -384,10 +451,18 @@ impl OpwSolver {
         let c2 = p.c2;
         // (t1, s², angle of the wrist centre seen from axis 2)
         let (t1, s2, gamma) = match shoulder {
-            Shoulder::Front => (psi - p.b.atan2(nx1 + p.a1), nx1 * nx1 + tmp3 * tmp3, nx1.atan2(tmp3)),
+            Shoulder::Front => (
+                psi - p.b.atan2(nx1 + p.a1),
+                nx1 * nx1 + tmp3 * tmp3,
+                nx1.atan2(tmp3),
+            ),
             Shoulder::Back => {
                 let n2 = nx1 + 2.0 * p.a1;
-                (psi + p.b.atan2(nx1 + p.a1) - PI, n2 * n2 + tmp3 * tmp3, -n2.atan2(tmp3))
+                (
+                    psi + p.b.atan2(nx1 + p.a1) - PI,
+                    n2 * n2 + tmp3 * tmp3,
+                    -n2.atan2(tmp3),
+                )
             }
         };
         let s = s2.sqrt();
@@ -403,13 +478,32 @@ impl OpwSolver {
         let a = cos_a.clamp(-1.0, 1.0).acos();
         let bb = cos_b.clamp(-1.0, 1.0).acos();
         // Positive bend (t3 + phi3 > 0) is elbow-up in front and elbow-down behind.
-        let bend_positive = matches!((shoulder, elbow), (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down));
-        let (t2, t3) = if bend_positive { (gamma - a, bb - self.phi3) } else { (gamma + a, -bb - self.phi3) };
-        Some(ArmAngles { t1, t2, t3, shoulder_singular, elbow_singular })
+        let bend_positive = matches!(
+            (shoulder, elbow),
+            (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down)
+        );
+        let (t2, t3) = if bend_positive {
+            (gamma - a, bb - self.phi3)
+        } else {
+            (gamma + a, -bb - self.phi3)
+        };
+        Some(ArmAngles {
+            t1,
+            t2,
+            t3,
+            shoulder_singular,
+            elbow_singular,
+        })
     }
 
     #[inline]
-    fn wrist_angles(&self, r: &Matrix3<f64>, arm: &ArmAngles, wrist: Wrist, seed_t: &[f64; 6]) -> ([f64; 3], bool) {
+    fn wrist_angles(
+        &self,
+        r: &Matrix3<f64>,
+        arm: &ArmAngles,
+        wrist: Wrist,
+        seed_t: &[f64; 6],
+    ) -> ([f64; 3], bool) {
         let (s1, c1) = arm.t1.sin_cos();
         let (s23, c23) = (arm.t2 + arm.t3).sin_cos();
         let m = r[(0, 2)] * s23 * c1 + r[(1, 2)] * s23 * s1 + r[(2, 2)] * c23;
@@ -427,7 +521,8 @@ impl OpwSolver {
             };
         }
         let t5 = sin5.atan2(m);
-        let t4 = (r[(1, 2)] * c1 - r[(0, 2)] * s1).atan2(r[(0, 2)] * c23 * c1 + r[(1, 2)] * c23 * s1 - r[(2, 2)] * s23);
+        let t4 = (r[(1, 2)] * c1 - r[(0, 2)] * s1)
+            .atan2(r[(0, 2)] * c23 * c1 + r[(1, 2)] * c23 * s1 - r[(2, 2)] * s23);
         let t6 = (r[(0, 1)] * s23 * c1 + r[(1, 1)] * s23 * s1 + r[(2, 1)] * c23)
             .atan2(-r[(0, 0)] * s23 * c1 - r[(1, 0)] * s23 * s1 - r[(2, 0)] * c23);
         match wrist {
@@ -442,8 +537,12 @@ impl OpwSolver {
         let mut q = [0.0; 6];
         for i in 0..6 {
             let raw = self.sign[i] * (t[i] - self.offset[i]);
-            q[i] = nearest_turn_within(raw, seed[i], self.lower[i], self.upper[i])
-                .ok_or(IkFailure::JointLimit { axis: i, value: nearest_turn(raw, seed[i]) })?;
+            q[i] = nearest_turn_within(raw, seed[i], self.lower[i], self.upper[i]).ok_or(
+                IkFailure::JointLimit {
+                    axis: i,
+                    value: nearest_turn(raw, seed[i]),
+                },
+            )?;
         }
         Ok(q)
     }
@@ -501,7 +600,12 @@ fn rot_y(a: f64) -> Matrix3<f64> {
 }
 
 /// Midpoint of the common perpendicular of two lines, or None if they are parallel.
-fn closest_point_between_lines(p1: &Vector3<f64>, u1: &Vector3<f64>, p2: &Vector3<f64>, u2: &Vector3<f64>) -> Option<Vector3<f64>> {
+fn closest_point_between_lines(
+    p1: &Vector3<f64>,
+    u1: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    u2: &Vector3<f64>,
+) -> Option<Vector3<f64>> {
     let w0 = p1 - p2;
     let (a, b, c) = (u1.dot(u1), u1.dot(u2), u2.dot(u2));
     let (d, e) = (u1.dot(&w0), u2.dot(&w0));

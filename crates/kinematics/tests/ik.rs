@@ -4,7 +4,8 @@ use rand::{rngs::SmallRng, Rng, SeedableRng};
 use std::path::PathBuf;
 
 fn bundled() -> Robot {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
+    let p =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
     load_urdf(&p, &UrdfOptions::default()).unwrap()
 }
 
@@ -30,7 +31,15 @@ fn derived_opw_parameters_match_the_datasheet() {
     let robot = bundled();
     let s = OpwSolver::from_robot(&robot).unwrap();
     let p = s.params;
-    for (got, want) in [(p.a1, 0.150), (p.a2, 0.0), (p.b, 0.0), (p.c1, 0.4865), (p.c2, 0.475), (p.c3, 0.600), (p.c4, 0.065)] {
+    for (got, want) in [
+        (p.a1, 0.150),
+        (p.a2, 0.0),
+        (p.b, 0.0),
+        (p.c1, 0.4865),
+        (p.c2, 0.475),
+        (p.c3, 0.600),
+        (p.c4, 0.065),
+    ] {
         assert!((got - want).abs() < 1e-12, "{p:?}");
     }
 }
@@ -52,15 +61,25 @@ fn ik_round_trip_and_completeness_on_random_joint_vectors() {
         let mut found = false;
         for sol in out.as_slice() {
             let t = chain.tip_pose(&sol.q);
-            assert!((t.translation - target.translation).norm() < 1e-9, "position error at {q:?}");
-            assert!(t.rotation_angle_to(&target) < 1e-9, "rotation error at {q:?}");
+            assert!(
+                (t.translation - target.translation).norm() < 1e-9,
+                "position error at {q:?}"
+            );
+            assert!(
+                t.rotation_angle_to(&target) < 1e-9,
+                "rotation error at {q:?}"
+            );
             for (i, v) in sol.q.iter().enumerate() {
                 assert!(robot.joints[i].within_limits(*v, 1e-12));
             }
             assert_eq!(s.config_of(&sol.q), sol.config, "label of {:?}", sol.q);
             found |= sol.q.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6);
         }
-        assert!(found, "generating vector {q:?} not among {:?}", out.as_slice());
+        assert!(
+            found,
+            "generating vector {q:?} not among {:?}",
+            out.as_slice()
+        );
         // The one-configuration solver returns exactly the generating vector.
         let one = s.solve_config(&target, s.config_of(&q), &q).unwrap();
         assert!(one.q.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6));
@@ -78,7 +97,9 @@ fn multi_turn_axis_returns_the_turn_nearest_the_seed() {
     let target = chain.tip_pose(&q);
     let near_zero = s.solve_config(&target, Config::DEFAULT, &[0.0; 6]).unwrap();
     assert!((near_zero.q[5] - (5.5 - 2.0 * std::f64::consts::PI)).abs() < 1e-9);
-    let near_seed = s.solve_config(&target, Config::DEFAULT, &[0.0, 0.0, 0.0, 0.0, 0.0, 6.0]).unwrap();
+    let near_seed = s
+        .solve_config(&target, Config::DEFAULT, &[0.0, 0.0, 0.0, 0.0, 0.0, 6.0])
+        .unwrap();
     assert!((near_seed.q[5] - 5.5).abs() < 1e-9);
 }
 
@@ -89,8 +110,8 @@ fn singular_poses_give_finite_correct_solutions() {
     let s = OpwSolver::from_robot(&robot).unwrap();
     let mut out = Default::default();
     let cases = [
-        [0.3, 0.2, -0.4, 0.7, 0.0, -0.5],          // wrist: q5 = 0
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],            // wrist at the zero pose
+        [0.3, 0.2, -0.4, 0.7, 0.0, -0.5], // wrist: q5 = 0
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],   // wrist at the zero pose
         [0.0, 0.3, -std::f64::consts::FRAC_PI_2, 0.0, 0.4, 0.0], // elbow stretched (forearm along the lower arm)
     ];
     for q in cases {
@@ -100,15 +121,24 @@ fn singular_poses_give_finite_correct_solutions() {
         for sol in out.as_slice() {
             assert!(sol.q.iter().all(|v| v.is_finite()));
             let t = chain.tip_pose(&sol.q);
-            assert!((t.translation - target.translation).norm() < 1e-9, "{q:?} -> {sol:?}");
+            assert!(
+                (t.translation - target.translation).norm() < 1e-9,
+                "{q:?} -> {sol:?}"
+            );
             assert!(t.rotation_angle_to(&target) < 1e-8);
         }
-        assert!(out.as_slice().iter().any(|s| s.singularity.any()), "{q:?} not flagged singular");
+        assert!(
+            out.as_slice().iter().any(|s| s.singularity.any()),
+            "{q:?} not flagged singular"
+        );
     }
     // Shoulder singularity: wrist centre on axis 1 (a1 = 0.15 makes that reachable).
     let p = s.params;
     let wc_z = 1.2;
-    let flange = Pose::new(nalgebra::Matrix3::identity(), nalgebra::Vector3::new(0.0, 0.0, wc_z + p.c4));
+    let flange = Pose::new(
+        nalgebra::Matrix3::identity(),
+        nalgebra::Vector3::new(0.0, 0.0, wc_z + p.c4),
+    );
     let tip = flange.compose(&s.tip_in_opw_flange);
     s.solve_all(&tip, &[0.5, 0.0, 0.0, 0.0, 0.0, 0.0], &mut out);
     for sol in out.as_slice() {
@@ -126,11 +156,22 @@ fn singular_poses_give_finite_correct_solutions() {
 /// solver still reaches its poses.
 #[test]
 fn non_opw_arm_goes_through_the_numerical_fallback() {
-    let text = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf")).unwrap();
-    let text = text.replace("<origin xyz=\"0.065 0 0\" rpy=\"0 0 0\"/>", "<origin xyz=\"0.065 0.04 0\" rpy=\"0 0 0\"/>");
+    let text = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf"),
+    )
+    .unwrap();
+    let text = text.replace(
+        "<origin xyz=\"0.065 0 0\" rpy=\"0 0 0\"/>",
+        "<origin xyz=\"0.065 0.04 0\" rpy=\"0 0 0\"/>",
+    );
     let dir = std::env::temp_dir().join(format!("ps-nonopw-{}", std::process::id()));
     std::fs::create_dir_all(dir.join("meshes")).unwrap();
-    std::fs::copy(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/meshes/link_5_collision.stl"), dir.join("meshes/link_5_collision.stl")).unwrap();
+    std::fs::copy(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../robots/irb1600/meshes/link_5_collision.stl"),
+        dir.join("meshes/link_5_collision.stl"),
+    )
+    .unwrap();
     let path = dir.join("skewed.urdf");
     std::fs::write(&path, text).unwrap();
     let robot = load_urdf(&path, &UrdfOptions::default()).unwrap();
@@ -144,14 +185,18 @@ fn non_opw_arm_goes_through_the_numerical_fallback() {
         let q = random_q(&mut rng, &robot);
         let target = chain.tip_pose(&q);
         let seed: Vec<f64> = q.iter().map(|v| v + rng.random_range(-0.2..0.2)).collect();
-        let sol = ik.solve(&chain, &lower, &upper, &target, &seed).expect("converges from a nearby seed");
+        let sol = ik
+            .solve(&chain, &lower, &upper, &target, &seed)
+            .expect("converges from a nearby seed");
         let t = chain.tip_pose(&sol);
         assert!((t.translation - target.translation).norm() < 1e-9);
         assert!(t.rotation_angle_to(&target) < 1e-9);
     }
     // An unreachable target fails honestly.
     let far = Pose::from_translation(nalgebra::Vector3::new(3.0, 0.0, 0.5));
-    let err = ik.solve(&chain, &lower, &upper, &far, &[0.0; 6]).unwrap_err();
+    let err = ik
+        .solve(&chain, &lower, &upper, &far, &[0.0; 6])
+        .unwrap_err();
     assert!(err.position_error_m > 1.0);
     std::fs::remove_dir_all(dir).ok();
 }

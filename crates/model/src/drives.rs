@@ -88,7 +88,12 @@ impl Drives {
             return Err(InputError::new(
                 path,
                 "[[axis]]",
-                format!("{} axes given, the robot has {} moving joints ({})", self.axis.len(), names.len(), names.join(", ")),
+                format!(
+                    "{} axes given, the robot has {} moving joints ({})",
+                    self.axis.len(),
+                    names.len(),
+                    names.join(", ")
+                ),
                 "write one [[axis]] per moving joint, in chain order",
             ));
         }
@@ -98,7 +103,12 @@ impl Drives {
                 return Err(InputError::new(
                     path,
                     loc("joint"),
-                    format!("'{}' does not match the robot's joint {} '{}'", a.joint, i + 1, name),
+                    format!(
+                        "'{}' does not match the robot's joint {} '{}'",
+                        a.joint,
+                        i + 1,
+                        name
+                    ),
                     "list the axes in chain order with the URDF joint names",
                 ));
             }
@@ -107,12 +117,20 @@ impl Drives {
                 ("gear_efficiency", a.gear_efficiency, true),
                 ("rotor_inertia_kg_m2", a.rotor_inertia_kg_m2, false),
                 ("coulomb_friction_nm", a.coulomb_friction_nm, false),
-                ("viscous_friction_nm_s_per_rad", a.viscous_friction_nm_s_per_rad, false),
+                (
+                    "viscous_friction_nm_s_per_rad",
+                    a.viscous_friction_nm_s_per_rad,
+                    false,
+                ),
                 ("torque_constant_nm_per_a", a.torque_constant_nm_per_a, true),
                 ("winding_resistance_ohm", a.winding_resistance_ohm, false),
                 ("rated_torque_nm", a.rated_torque_nm, true),
                 ("peak_torque_nm", a.peak_torque_nm, true),
-                ("acceleration_limit_rad_s2", a.acceleration_limit_rad_s2, true),
+                (
+                    "acceleration_limit_rad_s2",
+                    a.acceleration_limit_rad_s2,
+                    true,
+                ),
                 ("drive_loss_w", a.drive_loss_w, false),
             ];
             for (field, v, strictly_positive) in fields {
@@ -127,12 +145,25 @@ impl Drives {
                 }
             }
             if a.gear_efficiency > 1.0 {
-                return Err(InputError::new(path, loc("gear_efficiency"), format!("{} is above 1", a.gear_efficiency), "write an efficiency in (0, 1]"));
+                return Err(InputError::new(
+                    path,
+                    loc("gear_efficiency"),
+                    format!("{} is above 1", a.gear_efficiency),
+                    "write an efficiency in (0, 1]",
+                ));
             }
         }
-        for (field, v) in [("standby_power_w", self.standby_power_w), ("friction_smoothing_rad_s", self.friction_smoothing_rad_s)] {
+        for (field, v) in [
+            ("standby_power_w", self.standby_power_w),
+            ("friction_smoothing_rad_s", self.friction_smoothing_rad_s),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(InputError::new(path, field, format!("{v} is not a finite number >= 0"), "write the value in SI units"));
+                return Err(InputError::new(
+                    path,
+                    field,
+                    format!("{v} is not a finite number >= 0"),
+                    "write the value in SI units",
+                ));
             }
         }
         Ok(())

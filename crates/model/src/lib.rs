@@ -9,6 +9,7 @@
 
 pub mod drives;
 pub mod error;
+pub mod io;
 pub mod math;
 pub mod robot;
 pub mod setup;
@@ -18,7 +19,7 @@ pub mod urdf;
 pub use drives::{AxisDrive, Drives};
 pub use error::InputError;
 pub use math::Pose;
-pub use setup::{DrivesChoice, RobotSetup, ToolChoice};
 pub use robot::{Axis, Body, CollisionSpec, Inertial, Joint, JointKind, Robot, ShapeSpec};
+pub use setup::{DrivesChoice, RobotSetup, ToolChoice};
 pub use tool::{FrameToml, ShapeToml, Tool};
 pub use urdf::{load_urdf, UrdfOptions};

@@ -103,12 +103,17 @@ impl Pose {
         let r = self.rotation.transpose() * other.rotation;
         let c = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
         // acos loses precision near 0; use the skew part for small angles.
-        let skew = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+        let skew = Vector3::new(
+            r[(2, 1)] - r[(1, 2)],
+            r[(0, 2)] - r[(2, 0)],
+            r[(1, 0)] - r[(0, 1)],
+        );
         (0.5 * skew.norm()).atan2(c)
     }
 
     pub fn is_finite(&self) -> bool {
-        self.rotation.iter().all(|v| v.is_finite()) && self.translation.iter().all(|v| v.is_finite())
+        self.rotation.iter().all(|v| v.is_finite())
+            && self.translation.iter().all(|v| v.is_finite())
     }
 }
 

@@ -132,14 +132,27 @@ impl Inertial {
 #[derive(Clone, Debug, PartialEq)]
 pub enum ShapeSpec {
     /// Full side lengths (m).
-    Box { size: Vector3<f64> },
+    Box {
+        size: Vector3<f64>,
+    },
     /// Along the shape's local z axis, centred (m).
-    Cylinder { radius: f64, length: f64 },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
     /// Along local z, `length` between the centres of the end spheres (m).
-    Capsule { radius: f64, length: f64 },
-    Sphere { radius: f64 },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// A mesh file (STL) whose vertices are scaled by `scale`; used as its convex hull.
-    Mesh { path: PathBuf, scale: Vector3<f64> },
+    Mesh {
+        path: PathBuf,
+        scale: Vector3<f64>,
+    },
 }
 
 /// A collision shape placed in a body frame.

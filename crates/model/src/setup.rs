@@ -35,7 +35,12 @@ pub struct RobotSetup {
 }
 
 impl RobotSetup {
-    pub fn load(urdf: &Path, urdf_options: &UrdfOptions, drives: &DrivesChoice, tool: &ToolChoice) -> Result<RobotSetup, InputError> {
+    pub fn load(
+        urdf: &Path,
+        urdf_options: &UrdfOptions,
+        drives: &DrivesChoice,
+        tool: &ToolChoice,
+    ) -> Result<RobotSetup, InputError> {
         let robot = load_urdf(urdf, urdf_options)?;
         let drives = match drives {
             DrivesChoice::None => None,
@@ -50,11 +55,18 @@ impl RobotSetup {
             ToolChoice::Bundled => Some(Tool::bundled_default()),
             ToolChoice::File(p) => Some(Tool::load(p)?),
         };
-        Ok(RobotSetup { robot, drives, tool })
+        Ok(RobotSetup {
+            robot,
+            drives,
+            tool,
+        })
     }
 
     /// The TCP in the flange frame (identity without a tool).
     pub fn tcp_in_flange(&self) -> crate::math::Pose {
-        self.tool.as_ref().map(|t| t.tcp_in_flange).unwrap_or(crate::math::Pose::IDENTITY)
+        self.tool
+            .as_ref()
+            .map(|t| t.tcp_in_flange)
+            .unwrap_or(crate::math::Pose::IDENTITY)
     }
 }

@@ -22,7 +22,10 @@ impl FrameToml {
         Pose::from_xyz_rpy(self.xyz_m, self.rpy_deg.map(f64::to_radians))
     }
     fn finite(&self) -> bool {
-        self.xyz_m.iter().chain(&self.rpy_deg).all(|v| v.is_finite())
+        self.xyz_m
+            .iter()
+            .chain(&self.rpy_deg)
+            .all(|v| v.is_finite())
     }
 }
 
@@ -54,35 +57,87 @@ impl ShapeToml {
         let need = |v: Option<f64>, field: &str| -> Result<f64, InputError> {
             match v {
                 Some(x) if x.is_finite() && x > 0.0 => Ok(x),
-                Some(x) => Err(InputError::new(file, format!("{loc}.{field}"), format!("{x} is not a positive finite number"), "write the dimension in metres")),
-                None => Err(InputError::new(file, format!("{loc}.{field}"), format!("missing for shape '{}'", self.shape), format!("add {field} (m)"))),
+                Some(x) => Err(InputError::new(
+                    file,
+                    format!("{loc}.{field}"),
+                    format!("{x} is not a positive finite number"),
+                    "write the dimension in metres",
+                )),
+                None => Err(InputError::new(
+                    file,
+                    format!("{loc}.{field}"),
+                    format!("missing for shape '{}'", self.shape),
+                    format!("add {field} (m)"),
+                )),
             }
         };
-        if !self.xyz_m.iter().chain(&self.rpy_deg).all(|v| v.is_finite()) {
-            return Err(InputError::new(file, format!("{loc}.xyz_m/rpy_deg"), "not finite", "write finite numbers (m, degrees)"));
+        if !self
+            .xyz_m
+            .iter()
+            .chain(&self.rpy_deg)
+            .all(|v| v.is_finite())
+        {
+            return Err(InputError::new(
+                file,
+                format!("{loc}.xyz_m/rpy_deg"),
+                "not finite",
+                "write finite numbers (m, degrees)",
+            ));
         }
         let shape = match self.shape.as_str() {
             "box" => {
-                let s = self.size_m.ok_or_else(|| InputError::new(file, format!("{loc}.size_m"), "missing for shape 'box'", "add size_m = [x, y, z] (m)"))?;
+                let s = self.size_m.ok_or_else(|| {
+                    InputError::new(
+                        file,
+                        format!("{loc}.size_m"),
+                        "missing for shape 'box'",
+                        "add size_m = [x, y, z] (m)",
+                    )
+                })?;
                 for v in s {
                     need(Some(v), "size_m")?;
                 }
-                ShapeSpec::Box { size: Vector3::from(s) }
+                ShapeSpec::Box {
+                    size: Vector3::from(s),
+                }
             }
-            "cylinder" => ShapeSpec::Cylinder { radius: need(self.radius_m, "radius_m")?, length: need(self.length_m, "length_m")? },
-            "capsule" => ShapeSpec::Capsule { radius: need(self.radius_m, "radius_m")?, length: need(self.length_m, "length_m")? },
-            "sphere" => ShapeSpec::Sphere { radius: need(self.radius_m, "radius_m")? },
+            "cylinder" => ShapeSpec::Cylinder {
+                radius: need(self.radius_m, "radius_m")?,
+                length: need(self.length_m, "length_m")?,
+            },
+            "capsule" => ShapeSpec::Capsule {
+                radius: need(self.radius_m, "radius_m")?,
+                length: need(self.length_m, "length_m")?,
+            },
+            "sphere" => ShapeSpec::Sphere {
+                radius: need(self.radius_m, "radius_m")?,
+            },
             "mesh" => {
-                let m = self.mesh.as_ref().ok_or_else(|| InputError::new(file, format!("{loc}.mesh"), "missing for shape 'mesh'", "add mesh = \"path/to/file.stl\""))?;
+                let m = self.mesh.as_ref().ok_or_else(|| {
+                    InputError::new(
+                        file,
+                        format!("{loc}.mesh"),
+                        "missing for shape 'mesh'",
+                        "add mesh = \"path/to/file.stl\"",
+                    )
+                })?;
                 let p = file.parent().unwrap_or(Path::new(".")).join(m);
                 if !p.is_file() {
-                    return Err(InputError::new(file, format!("{loc}.mesh"), format!("mesh file {} not found", p.display()), "fix the path (relative to this file)"));
+                    return Err(InputError::new(
+                        file,
+                        format!("{loc}.mesh"),
+                        format!("mesh file {} not found", p.display()),
+                        "fix the path (relative to this file)",
+                    ));
                 }
                 let scale = self.scale.unwrap_or([1.0; 3]);
                 for v in scale {
                     need(Some(v), "scale")?;
                 }
-                ShapeSpec::Mesh { path: p, scale: Vector3::from(scale) }
+                ShapeSpec::Mesh {
+                    path: p,
+                    scale: Vector3::from(scale),
+                }
             }
             other => {
                 return Err(InputError::new(
@@ -93,7 +148,10 @@ impl ShapeToml {
                 ))
             }
         };
-        Ok(CollisionSpec { shape, shape_in_body: Pose::from_xyz_rpy(self.xyz_m, self.rpy_deg.map(f64::to_radians)) })
+        Ok(CollisionSpec {
+            shape,
+            shape_in_body: Pose::from_xyz_rpy(self.xyz_m, self.rpy_deg.map(f64::to_radians)),
+        })
     }
 }
 
@@ -149,7 +207,8 @@ impl Tool {
 
     /// The bundled default tool (2.8 kg, as in the published study), built into the program.
     pub fn bundled_default() -> Tool {
-        Self::from_toml(Path::new(BUNDLED_TOOL_NAME), BUNDLED_TOOL_TOML).expect("the bundled tool file is valid")
+        Self::from_toml(Path::new(BUNDLED_TOOL_NAME), BUNDLED_TOOL_TOML)
+            .expect("the bundled tool file is valid")
     }
 
     /// Parses a tool file's text; `path` names it in errors and resolves mesh paths.
@@ -158,15 +217,31 @@ impl Tool {
         let i = &t.inertia_kg_m2;
         let iv = [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz];
         if !(t.mass_kg.is_finite() && t.mass_kg >= 0.0) {
-            return Err(InputError::new(path, "mass_kg", format!("{} is not a finite number >= 0", t.mass_kg), "write the tool's mass in kg"));
+            return Err(InputError::new(
+                path,
+                "mass_kg",
+                format!("{} is not a finite number >= 0", t.mass_kg),
+                "write the tool's mass in kg",
+            ));
         }
         if !t.com_m.iter().chain(&iv).all(|v| v.is_finite()) || !t.tcp.finite() {
-            return Err(InputError::new(path, "com_m / inertia_kg_m2 / tcp", "a value is NaN or infinite", "write finite SI numbers"));
+            return Err(InputError::new(
+                path,
+                "com_m / inertia_kg_m2 / tcp",
+                "a value is NaN or infinite",
+                "write finite SI numbers",
+            ));
         }
-        let inertia = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+        let inertia = Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        );
         if t.mass_kg > 0.0 {
             let e = nalgebra::SymmetricEigen::new(inertia).eigenvalues;
-            if e.iter().any(|&v| v <= 0.0) || e[0] + e[1] < e[2] * (1.0 - 1e-9) || e[0] + e[2] < e[1] * (1.0 - 1e-9) || e[1] + e[2] < e[0] * (1.0 - 1e-9) {
+            if e.iter().any(|&v| v <= 0.0)
+                || e[0] + e[1] < e[2] * (1.0 - 1e-9)
+                || e[0] + e[2] < e[1] * (1.0 - 1e-9)
+                || e[1] + e[2] < e[0] * (1.0 - 1e-9)
+            {
                 return Err(InputError::new(path, "inertia_kg_m2", "not a physical inertia (positive principal moments satisfying the triangle inequality)", "check ixx..iyz (about the centre of mass, flange axes)"));
             }
         }
@@ -179,7 +254,11 @@ impl Tool {
         Ok(Tool {
             name: t.name,
             source: path.to_path_buf(),
-            inertial: Inertial { mass: t.mass_kg, com: Vector3::from(t.com_m), inertia_com: inertia },
+            inertial: Inertial {
+                mass: t.mass_kg,
+                com: Vector3::from(t.com_m),
+                inertia_com: inertia,
+            },
             tcp_in_flange: t.tcp.pose(),
             collision,
         })

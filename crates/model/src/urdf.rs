@@ -51,7 +51,12 @@ fn pose_of(p: &urdf_rs::Pose) -> Pose {
 }
 
 impl Builder<'_> {
-    fn err(&self, location: impl Into<String>, problem: impl Into<String>, fix: &str) -> InputError {
+    fn err(
+        &self,
+        location: impl Into<String>,
+        problem: impl Into<String>,
+        fix: &str,
+    ) -> InputError {
         InputError::new(self.path, location, problem, fix)
     }
 
@@ -85,7 +90,10 @@ impl Builder<'_> {
             if parent_joint.insert(j.child.link.as_str(), j).is_some() {
                 return Err(self.err(
                     format!("joint '{}'", j.name),
-                    format!("link '{}' is the child of two joints (a closed loop)", j.child.link),
+                    format!(
+                        "link '{}' is the child of two joints (a closed loop)",
+                        j.child.link
+                    ),
                     "a URDF must be a tree: every link has at most one parent joint",
                 ));
             }
@@ -100,7 +108,11 @@ impl Builder<'_> {
         if roots.len() != 1 {
             return Err(self.err(
                 "<robot>",
-                format!("expected one root link, found {}: {}", roots.len(), roots.join(", ")),
+                format!(
+                    "expected one root link, found {}: {}",
+                    roots.len(),
+                    roots.join(", ")
+                ),
                 "connect every link to the base with a joint",
             ));
         }
@@ -167,7 +179,14 @@ impl Builder<'_> {
 
         let mut joints = Vec::new();
         let mut bodies = vec![self.new_body(root)?];
-        self.fold_fixed_subtree(root, &Pose::IDENTITY, &chain, &children, &links, bodies.last_mut().unwrap())?;
+        self.fold_fixed_subtree(
+            root,
+            &Pose::IDENTITY,
+            &chain,
+            &children,
+            &links,
+            bodies.last_mut().unwrap(),
+        )?;
         // Pose of the current URDF link frame in the current body frame.
         let mut link_in_body = Pose::IDENTITY;
         for j in &chain {
@@ -186,7 +205,14 @@ impl Builder<'_> {
                     joints.push(self.joint(j, link_in_body.compose(&origin))?);
                     link_in_body = Pose::IDENTITY;
                     let mut body = self.new_body(child)?;
-                    self.fold_fixed_subtree(child, &Pose::IDENTITY, &chain, &children, &links, &mut body)?;
+                    self.fold_fixed_subtree(
+                        child,
+                        &Pose::IDENTITY,
+                        &chain,
+                        &children,
+                        &links,
+                        &mut body,
+                    )?;
                     if body.inertial.mass <= 0.0 {
                         return Err(self.err(
                             format!("link '{child}'"),
@@ -238,7 +264,11 @@ impl Builder<'_> {
         let loc_limit = format!("joint '{}' <limit>", j.name);
         let a = Vector3::from(j.axis.xyz.0);
         if !finite_all(&j.axis.xyz.0) || a.norm() < 1e-9 {
-            return Err(self.err(loc_axis, "axis is zero or not finite", "write a unit vector, e.g. xyz=\"0 0 1\""));
+            return Err(self.err(
+                loc_axis,
+                "axis is zero or not finite",
+                "write a unit vector, e.g. xyz=\"0 0 1\"",
+            ));
         }
         if j.mimic.is_some() {
             return Err(self.err(
@@ -250,12 +280,18 @@ impl Builder<'_> {
         let l = &j.limit;
         let (kind, mut lower, mut upper) = match j.joint_type {
             urdf_rs::JointType::Prismatic => (JointKind::Prismatic, l.lower, l.upper),
-            urdf_rs::JointType::Continuous => (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY),
+            urdf_rs::JointType::Continuous => {
+                (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY)
+            }
             _ => (JointKind::Revolute, l.lower, l.upper),
         };
         if j.joint_type != urdf_rs::JointType::Continuous {
             if lower.is_nan() || upper.is_nan() {
-                return Err(self.err(loc_limit, "lower or upper is NaN", "write finite limits (rad or m)"));
+                return Err(self.err(
+                    loc_limit,
+                    "lower or upper is NaN",
+                    "write finite limits (rad or m)",
+                ));
             }
             if lower > upper {
                 return Err(self.err(
@@ -337,7 +373,12 @@ impl Builder<'_> {
         Ok(())
     }
 
-    fn add_link(&self, l: &urdf_rs::Link, link_in_body: &Pose, body: &mut Body) -> Result<(), InputError> {
+    fn add_link(
+        &self,
+        l: &urdf_rs::Link,
+        link_in_body: &Pose,
+        body: &mut Body,
+    ) -> Result<(), InputError> {
         body.link_names.push(l.name.clone());
         let inertial = self.inertial(l)?;
         if inertial.mass > 0.0 {
@@ -346,7 +387,11 @@ impl Builder<'_> {
         for (i, c) in l.collision.iter().enumerate() {
             let loc = format!("link '{}' <collision> #{}", l.name, i + 1);
             if !finite_all(&c.origin.xyz.0) || !finite_all(&c.origin.rpy.0) {
-                return Err(self.err(loc, "<origin> is not finite", "write finite numbers (m, rad)"));
+                return Err(self.err(
+                    loc,
+                    "<origin> is not finite",
+                    "write finite numbers (m, rad)",
+                ));
             }
             let shape = self.shape(&c.geometry, &loc)?;
             body.collision.push(CollisionSpec {
@@ -360,21 +405,43 @@ impl Builder<'_> {
     fn inertial(&self, l: &urdf_rs::Link) -> Result<Inertial, InputError> {
         let i = &l.inertial;
         let loc = format!("link '{}' <inertial>", l.name);
-        let iv = [i.inertia.ixx, i.inertia.ixy, i.inertia.ixz, i.inertia.iyy, i.inertia.iyz, i.inertia.izz];
-        if !finite_all(&iv) || !i.mass.value.is_finite() || !finite_all(&i.origin.xyz.0) || !finite_all(&i.origin.rpy.0) {
-            return Err(self.err(loc, "a mass, origin or inertia value is NaN or infinite", "write finite numbers (kg, m, kg·m²)"));
+        let iv = [
+            i.inertia.ixx,
+            i.inertia.ixy,
+            i.inertia.ixz,
+            i.inertia.iyy,
+            i.inertia.iyz,
+            i.inertia.izz,
+        ];
+        if !finite_all(&iv)
+            || !i.mass.value.is_finite()
+            || !finite_all(&i.origin.xyz.0)
+            || !finite_all(&i.origin.rpy.0)
+        {
+            return Err(self.err(
+                loc,
+                "a mass, origin or inertia value is NaN or infinite",
+                "write finite numbers (kg, m, kg·m²)",
+            ));
         }
         if i.mass.value < 0.0 {
-            return Err(self.err(loc, format!("mass {} kg is negative", i.mass.value), "write the link's mass in kg (> 0)"));
+            return Err(self.err(
+                loc,
+                format!("mass {} kg is negative", i.mass.value),
+                "write the link's mass in kg (> 0)",
+            ));
         }
         if i.mass.value == 0.0 {
             return Ok(Inertial::ZERO);
         }
-        let tensor = Matrix3::new(iv[0], iv[1], iv[2], iv[1], iv[3], iv[4], iv[2], iv[4], iv[5]);
+        let tensor = Matrix3::new(
+            iv[0], iv[1], iv[2], iv[1], iv[3], iv[4], iv[2], iv[4], iv[5],
+        );
         let eig = nalgebra::SymmetricEigen::new(tensor).eigenvalues;
         let (a, b, c) = (eig[0], eig[1], eig[2]);
         let tol = 1e-9 * (a.abs() + b.abs() + c.abs()).max(1e-12);
-        if a <= 0.0 || b <= 0.0 || c <= 0.0 || a + b < c - tol || a + c < b - tol || b + c < a - tol {
+        if a <= 0.0 || b <= 0.0 || c <= 0.0 || a + b < c - tol || a + c < b - tol || b + c < a - tol
+        {
             return Err(self.err(
                 loc,
                 format!(
@@ -394,26 +461,38 @@ impl Builder<'_> {
     fn shape(&self, g: &urdf_rs::Geometry, loc: &str) -> Result<ShapeSpec, InputError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         let bad = |what: &str| {
-            Err(self.err(loc, format!("{what} must be positive finite numbers (m)"), "fix the geometry's dimensions"))
+            Err(self.err(
+                loc,
+                format!("{what} must be positive finite numbers (m)"),
+                "fix the geometry's dimensions",
+            ))
         };
         Ok(match g {
             urdf_rs::Geometry::Box { size } => {
                 if !size.0.iter().all(|&v| positive(v)) {
                     return bad("<box size>");
                 }
-                ShapeSpec::Box { size: Vector3::from(size.0) }
+                ShapeSpec::Box {
+                    size: Vector3::from(size.0),
+                }
             }
             urdf_rs::Geometry::Cylinder { radius, length } => {
                 if !positive(*radius) || !positive(*length) {
                     return bad("<cylinder radius, length>");
                 }
-                ShapeSpec::Cylinder { radius: *radius, length: *length }
+                ShapeSpec::Cylinder {
+                    radius: *radius,
+                    length: *length,
+                }
             }
             urdf_rs::Geometry::Capsule { radius, length } => {
-                if !positive(*radius) || !(length.is_finite() && *length >= 0.0) {
+                if !(positive(*radius) && length.is_finite() && *length >= 0.0) {
                     return bad("<capsule radius, length>");
                 }
-                ShapeSpec::Capsule { radius: *radius, length: *length }
+                ShapeSpec::Capsule {
+                    radius: *radius,
+                    length: *length,
+                }
             }
             urdf_rs::Geometry::Sphere { radius } => {
                 if !positive(*radius) {
@@ -426,7 +505,10 @@ impl Builder<'_> {
                 if !scale.iter().all(|&v| positive(v)) {
                     return bad("<mesh scale>");
                 }
-                ShapeSpec::Mesh { path: self.resolve_mesh(filename, loc)?, scale: Vector3::from(scale) }
+                ShapeSpec::Mesh {
+                    path: self.resolve_mesh(filename, loc)?,
+                    scale: Vector3::from(scale),
+                }
             }
         })
     }
@@ -449,7 +531,11 @@ impl Builder<'_> {
             c
         } else {
             let p = Path::new(filename.strip_prefix("file://").unwrap_or(filename));
-            vec![if p.is_absolute() { p.to_path_buf() } else { base.join(p) }]
+            vec![if p.is_absolute() {
+                p.to_path_buf()
+            } else {
+                base.join(p)
+            }]
         };
         candidates.iter().find(|p| p.is_file()).cloned().ok_or_else(|| {
             let tried: Vec<String> = candidates.iter().map(|p| p.display().to_string()).collect();
