@@ -15,11 +15,7 @@ fn setup() -> (ps_model::Robot, Vec<[f64; 6]>) {
     .unwrap();
     let mut rng = SmallRng::seed_from_u64(1);
     let qs = (0..1024)
-        .map(|_| {
-            std::array::from_fn(|i| {
-                rng.random_range(robot.joints[i].lower * 0.9..robot.joints[i].upper * 0.9)
-            })
-        })
+        .map(|_| std::array::from_fn(|i| rng.random_range(robot.joints[i].lower * 0.9..robot.joints[i].upper * 0.9)))
         .collect();
     (robot, qs)
 }
@@ -56,11 +52,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("ik_one_config_nearest_seed", |b| {
         b.iter(|| {
             i = (i + 1) & 1023;
-            black_box(
-                solver
-                    .solve_config(black_box(&poses[i]), configs[i], &qs[i])
-                    .ok(),
-            )
+            black_box(solver.solve_config(black_box(&poses[i]), configs[i], &qs[i]).ok())
         })
     });
 }

@@ -17,13 +17,7 @@ use cmd::common::CliError;
 /// Exit codes: 0 success, 1 the job ran and the answer is negative (no IK solution, an infeasible
 /// placement, no feasible placement), 2 bad input or usage.
 #[derive(Parser, Debug)]
-#[command(
-    name = "placement-scan",
-    version,
-    about,
-    long_about,
-    max_term_width = 100
-)]
+#[command(name = "placement-scan", version, about, long_about, max_term_width = 100)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -37,16 +31,17 @@ enum Command {
     Ik(cmd::ik::IkArgs),
     /// Joint torques, motor power and total motor energy of a recorded joint trajectory (CSV).
     Energy(cmd::energy::EnergyArgs),
+    /// Time series of one placement: TCP, joints, torques, motor power and energy along the path.
+    Trace(cmd::trace::TraceArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "help"];
+const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "trace", "help"];
 
 fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // `placement-scan ROBOT.urdf ...` is `placement-scan scan ROBOT.urdf ...`.
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) && SUBCOMMANDS.contains(&"scan")
-        {
+        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) && SUBCOMMANDS.contains(&"scan") {
             args.insert(1, "scan".into());
         }
     }
@@ -55,6 +50,7 @@ fn main() {
         Command::Fk(a) => cmd::fk::run(a),
         Command::Ik(a) => cmd::ik::run(a),
         Command::Energy(a) => cmd::energy::run(a),
+        Command::Trace(a) => cmd::trace::run(a),
     };
     if let Err(CliError { message, code }) = result {
         eprintln!("error: {message}");

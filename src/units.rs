@@ -63,10 +63,7 @@ pub fn parse_duration_s(text: &str) -> Result<f64, String> {
 }
 
 /// A comma-separated list parsed item by item.
-pub fn parse_list<T>(
-    text: &str,
-    item: impl Fn(&str) -> Result<T, String>,
-) -> Result<Vec<T>, String> {
+pub fn parse_list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
     text.split(',').map(|s| item(s.trim())).collect()
 }
 
@@ -79,10 +76,7 @@ pub fn parse_numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>, Strin
             .ok_or_else(|| format!("'{s}' in {what} is not a finite number"))
     })?;
     if v.len() != n {
-        return Err(format!(
-            "{what} needs {n} comma-separated numbers, got {}",
-            v.len()
-        ));
+        return Err(format!("{what} needs {n} comma-separated numbers, got {}", v.len()));
     }
     Ok(v)
 }
@@ -100,10 +94,7 @@ mod tests {
         assert_eq!(parse_angle_rad("0.5rad").unwrap(), 0.5);
         assert_eq!(parse_duration_s("4ms").unwrap(), 0.004);
         assert!(parse_duration_s("-1").is_err());
-        assert_eq!(
-            parse_numbers("1, 2,3", 3, "x").unwrap(),
-            vec![1.0, 2.0, 3.0]
-        );
+        assert_eq!(parse_numbers("1, 2,3", 3, "x").unwrap(), vec![1.0, 2.0, 3.0]);
         assert!(parse_numbers("1,2", 3, "x").is_err());
     }
 }

@@ -40,11 +40,7 @@ fn unknown_tip() {
 #[test]
 fn moving_link_without_inertial() {
     let (_d, urdf) = broken_robot("<mass value=\"28.0\"/>", "<mass value=\"0\"/>");
-    assert_input_error(
-        &fk(&urdf),
-        &urdf,
-        &["link 'link_2'", "no <inertial>", "fix:"],
-    );
+    assert_input_error(&fk(&urdf), &urdf, &["link 'link_2'", "no <inertial>", "fix:"]);
 }
 
 #[test]
@@ -56,11 +52,7 @@ fn negative_mass() {
 #[test]
 fn inertia_violating_the_triangle_inequality() {
     let (_d, urdf) = broken_robot("ixx=\"0.990267\"", "ixx=\"5.0\"");
-    assert_input_error(
-        &fk(&urdf),
-        &urdf,
-        &["link 'link_2' <inertial>", "triangle inequality"],
-    );
+    assert_input_error(&fk(&urdf), &urdf, &["link 'link_2' <inertial>", "triangle inequality"]);
 }
 
 #[test]
@@ -75,11 +67,7 @@ fn lower_limit_above_upper() {
         "<limit lower=\"-4.101523742187\" upper=\"0.959931088597\"",
         "<limit lower=\"0.959931088597\" upper=\"-4.101523742187\"",
     );
-    assert_input_error(
-        &fk(&urdf),
-        &urdf,
-        &["joint 'joint_3' <limit>", "above upper limit"],
-    );
+    assert_input_error(&fk(&urdf), &urdf, &["joint 'joint_3' <limit>", "above upper limit"]);
 }
 
 #[test]
@@ -98,11 +86,7 @@ fn unresolvable_package_path() {
         "meshes/link_5_collision.stl",
         "package://nowhere/meshes/link_5_collision.stl",
     );
-    assert_input_error(
-        &fk(&urdf),
-        &urdf,
-        &["mesh file not found", "--package-path"],
-    );
+    assert_input_error(&fk(&urdf), &urdf, &["mesh file not found", "--package-path"]);
 }
 
 #[test]
@@ -112,10 +96,7 @@ fn package_path_resolves() {
         "package://irb1600/meshes/link_5_collision.stl",
     );
     let pkgroot = d.path().join("pkgs");
-    copy_dir(
-        d.path().join("meshes").as_path(),
-        &pkgroot.join("irb1600/meshes"),
-    );
+    copy_dir(d.path().join("meshes").as_path(), &pkgroot.join("irb1600/meshes"));
     let o = run(&[
         "fk",
         urdf.to_str().unwrap(),
@@ -130,11 +111,7 @@ fn package_path_resolves() {
 #[test]
 fn unreadable_file() {
     let o = run(&["fk", "does/not/exist.urdf", "--joints", "0,0,0,0,0,0"]);
-    assert_input_error(
-        &o,
-        std::path::Path::new("exist.urdf"),
-        &["cannot read the URDF"],
-    );
+    assert_input_error(&o, std::path::Path::new("exist.urdf"), &["cannot read the URDF"]);
 }
 
 #[test]

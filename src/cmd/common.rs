@@ -104,3 +104,110 @@ pub fn load_setup(
         &tool_choice(tool_arg, tool_default),
     )?)
 }
+
+/// The path and how it is timed.
+#[derive(Args, Debug, Clone)]
+pub struct MotionArgs {
+    /// Path definition (TOML) [default: the bundled ISO 9283 cube, trajectories/iso9283_cube.toml].
+    #[arg(long, value_name = "FILE")]
+    pub trajectory: Option<PathBuf>,
+    /// Controller sampling period (e.g. 4ms, 0.001s).
+    #[arg(long, default_value = "4ms", value_name = "PERIOD")]
+    pub dt: String,
+    /// When the programmed speed would exceed a joint speed limit: slow-down (the controller slows
+    /// the TCP there, the cycle time grows) or reject (the placement is infeasible).
+    #[arg(long = "on-joint-speed", default_value = "slow-down", value_name = "POLICY")]
+    pub on_joint_speed: ps_motion::SpeedPolicy,
+    /// TCP acceleration limit along the path (m/s²).
+    #[arg(long = "tcp-acc", default_value_t = 5.0, value_name = "M_S2")]
+    pub tcp_acc: f64,
+}
+
+impl MotionArgs {
+    pub fn load_path(&self) -> Result<ps_motion::PathSpec, CliError> {
+        Ok(match &self.trajectory {
+            Some(p) => ps_motion::PathSpec::load(p)?,
+            None => ps_motion::PathSpec::bundled_iso_cube(),
+        })
+    }
+
+    pub fn options(&self, config: ps_kinematics::Config) -> Result<ps_motion::MotionOptions, CliError> {
+        let dt = crate::units::parse_duration_s(&self.dt).map_err(|e| CliError::usage(format!("--dt: {e}")))?;
+        if !(1e-4..=0.1).contains(&dt) {
+            return Err(CliError::usage(format!("--dt: {} ms is outside 0.1..100 ms", dt * 1e3)));
+        }
+        if !(self.tcp_acc.is_finite() && self.tcp_acc > 0.0) {
+            return Err(CliError::usage("--tcp-acc must be a positive number of m/s²"));
+        }
+        Ok(ps_motion::MotionOptions {
+            dt,
+            policy: self.on_joint_speed,
+            tcp_acceleration_m_s2: self.tcp_acc,
+            config,
+            ..Default::default()
+        })
+    }
+}
+
+/// Parses `--speed` (v100, v500, v1000, vmax, or mm/s).
+pub fn parse_speed(text: &str) -> Result<ps_motion::Speed, CliError> {
+    ps_motion::Speed::parse(text).map_err(|e| CliError::usage(format!("--speed: {e}")))
+}
+
+/// Parses `--at X,Y,Z` (metres; `mm` suffix accepted per value).
+pub fn parse_at(text: &str) -> Result<[f64; 3], CliError> {
+    let v = crate::units::parse_list(text, |s| crate::units::parse_length_m(s, 1.0))
+        .map_err(|e| CliError::usage(format!("--at: {e}")))?;
+    if v.len() != 3 {
+        return Err(CliError::usage(format!("--at needs X,Y,Z (3 values), got {}", v.len())));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+/// Where one placement goes: the work object's origin (E1 for the ISO cube) and its yaw.
+#[derive(Args, Debug, Clone)]
+pub struct PlacementArgs {
+    /// Work-object origin in the robot base frame: X,Y,Z in metres (or with mm suffix each, e.g. 900mm).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub at: String,
+    /// Work-object rotation about the vertical axis (degrees, or with rad suffix).
+    #[arg(long, default_value = "0", value_name = "DEG", allow_hyphen_values = true)]
+    pub yaw: String,
+    /// Programmed speed: v100, v500, v1000, vmax, or a TCP speed in mm/s [default: the path file's].
+    #[arg(long, value_name = "SPEED")]
+    pub speed: Option<String>,
+    /// Arm configuration held along the path: shoulder-elbow-wrist (front|back, up|down, noflip|flip).
+    #[arg(long, default_value = "front-up-noflip", value_name = "NAME")]
+    pub config: String,
+}
+
+impl PlacementArgs {
+    pub fn wobj_in_base(&self) -> Result<ps_model::Pose, CliError> {
+        let at = parse_at(&self.at)?;
+        let yaw = crate::units::parse_angle_rad(&self.yaw).map_err(|e| CliError::usage(format!("--yaw: {e}")))?;
+        Ok(ps_motion::work_object_pose(at, yaw))
+    }
+    pub fn config(&self) -> Result<ps_kinematics::Config, CliError> {
+        self.config
+            .parse()
+            .map_err(|e: String| CliError::usage(format!("--config: {e}")))
+    }
+}
+
+/// Loads everything one placement needs.
+pub fn single_placement_scenario(
+    robot: &RobotArgs,
+    payload: &PayloadArgs,
+    motion: &MotionArgs,
+    placement: &PlacementArgs,
+    regen: ps_dynamics::Regen,
+) -> Result<ps_scan::Scenario, CliError> {
+    let setup = load_setup(robot, Some(payload), ToolChoice::Bundled, &payload.tool)?;
+    let mut path = motion.load_path()?;
+    if let Some(s) = &placement.speed {
+        path = path.with_speed(parse_speed(s)?);
+    }
+    let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), regen);
+    let options = motion.options(placement.config()?)?;
+    Ok(ps_scan::Scenario::new(setup, path, power, options))
+}

@@ -3,9 +3,7 @@
 use super::common::{load_setup, CliError, CliResult, PayloadArgs, RobotArgs};
 use clap::Args;
 use ps_dynamics::export::{energy_columns, push_energy_fields};
-use ps_dynamics::{
-    trajectory_energy, DynamicsModel, EnergySummary, JointTrajectory, PowerModel, Regen,
-};
+use ps_dynamics::{trajectory_energy, DynamicsModel, EnergySummary, JointTrajectory, PowerModel, Regen};
 use ps_model::io::write_atomically;
 use ps_model::ToolChoice;
 use std::path::{Path, PathBuf};
@@ -100,9 +98,7 @@ pub fn read_joint_csv(path: &Path, dof: usize) -> Result<JointTrajectory, CliErr
         })
     };
     let t_col = need("t".into())?;
-    let q_cols: Vec<usize> = (1..=dof)
-        .map(|i| need(format!("q{i}")))
-        .collect::<Result<_, _>>()?;
+    let q_cols: Vec<usize> = (1..=dof).map(|i| need(format!("q{i}"))).collect::<Result<_, _>>()?;
     let optional = |p: &str| -> Result<Option<Vec<usize>>, CliError> {
         let found: Vec<Option<usize>> = (1..=dof).map(|i| col(&format!("{p}{i}"))).collect();
         if found.iter().all(Option::is_none) {
@@ -125,14 +121,7 @@ pub fn read_joint_csv(path: &Path, dof: usize) -> Result<JointTrajectory, CliErr
         ..Default::default()
     };
     for rec in reader.records() {
-        let rec = rec.map_err(|e| {
-            csv_error(
-                path,
-                0,
-                format!("cannot read a row: {e}"),
-                "check the CSV's quoting",
-            )
-        })?;
+        let rec = rec.map_err(|e| csv_error(path, 0, format!("cannot read a row: {e}"), "check the CSV's quoting"))?;
         let line = rec.position().map(|p| p.line()).unwrap_or(0);
         if rec.len() != header.len() {
             return Err(csv_error(
@@ -148,10 +137,7 @@ pub fn read_joint_csv(path: &Path, dof: usize) -> Result<JointTrajectory, CliErr
                 _ => Err(csv_error(
                     path,
                     line,
-                    format!(
-                        "column '{}': '{}' is not a finite number",
-                        header[c], &rec[c]
-                    ),
+                    format!("column '{}': '{}' is not a finite number", header[c], &rec[c]),
                     "write finite numbers in SI units (s, rad, rad/s, rad/s²)",
                 )),
             }
@@ -233,11 +219,7 @@ pub fn summary_json(s: &EnergySummary, power: &PowerModel) -> serde_json::Value 
     })
 }
 
-fn ratings(
-    power: &PowerModel,
-    s: &EnergySummary,
-    f: impl Fn(usize) -> Option<f64>,
-) -> serde_json::Value {
+fn ratings(power: &PowerModel, s: &EnergySummary, f: impl Fn(usize) -> Option<f64>) -> serde_json::Value {
     if power.has_drives() {
         serde_json::json!((0..s.energy_axis_j.len())
             .map(|i| f(i).unwrap_or(f64::NAN))
@@ -248,25 +230,12 @@ fn ratings(
 }
 
 pub fn print_summary(s: &EnergySummary, power: &PowerModel) {
-    println!(
-        "power model      {} (regen: {})",
-        power.describe(),
-        power.regen
-    );
-    println!(
-        "duration         {:.4} s ({} samples)",
-        s.duration_s, s.samples
-    );
+    println!("power model      {} (regen: {})", power.describe(), power.regen);
+    println!("duration         {:.4} s ({} samples)", s.duration_s, s.samples);
     println!("motor energy     {:.3} J", s.energy_j);
-    println!(
-        "peak / mean      {:.1} W / {:.1} W",
-        s.peak_power_w, s.mean_power_w
-    );
+    println!("peak / mean      {:.1} W / {:.1} W", s.peak_power_w, s.mean_power_w);
     if power.standby_power_w > 0.0 {
-        println!(
-            "standby energy   {:.3} J (not included above)",
-            s.standby_energy_j
-        );
+        println!("standby energy   {:.3} J (not included above)", s.standby_energy_j);
     }
     println!(
         "axis  energy_J    rms_tau_Nm  peak_motor_Nm{}",

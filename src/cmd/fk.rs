@@ -35,16 +35,12 @@ pub fn print_pose(label: &str, p: &Pose) {
         "  position_m       {:.9} {:.9} {:.9}",
         p.translation.x, p.translation.y, p.translation.z
     );
-    println!(
-        "  quaternion_wxyz  {:.12} {:.12} {:.12} {:.12}",
-        q[0], q[1], q[2], q[3]
-    );
+    println!("  quaternion_wxyz  {:.12} {:.12} {:.12} {:.12}", q[0], q[1], q[2], q[3]);
 }
 
 /// Parses `--joints` against the robot's joint count.
 pub fn parse_joints(text: &str, n: usize) -> Result<Vec<f64>, CliError> {
-    let q =
-        parse_list(text, parse_angle_rad).map_err(|e| CliError::usage(format!("--joints: {e}")))?;
+    let q = parse_list(text, parse_angle_rad).map_err(|e| CliError::usage(format!("--joints: {e}")))?;
     if q.len() != n {
         return Err(CliError::usage(format!(
             "--joints: the robot has {n} moving joints, got {} values",
@@ -60,10 +56,7 @@ pub fn run(args: &FkArgs) -> CliResult {
     let q = parse_joints(&args.joints, robot.dof())?;
     let chain = Chain::new(robot);
     let flange = chain.tip_pose(&q);
-    let tcp = setup
-        .tool
-        .as_ref()
-        .map(|t| flange.compose(&t.tcp_in_flange));
+    let tcp = setup.tool.as_ref().map(|t| flange.compose(&t.tcp_in_flange));
     for (i, j) in robot.joints.iter().enumerate() {
         if !j.within_limits(q[i], 1e-12) {
             eprintln!(
@@ -84,10 +77,7 @@ pub fn run(args: &FkArgs) -> CliResult {
         }
         println!("{v}");
     } else {
-        print_pose(
-            &format!("flange '{}' in '{base}':", robot.tip_name),
-            &flange,
-        );
+        print_pose(&format!("flange '{}' in '{base}':", robot.tip_name), &flange);
         if let (Some(t), Some(tool)) = (&tcp, &setup.tool) {
             print_pose(&format!("TCP of tool '{}' in '{base}':", tool.name), t);
         }

@@ -39,10 +39,7 @@ pub fn run(args: &IkArgs) -> CliResult {
             "--pose: the quaternion has norm {qn:.9}, not 1: normalise it (w, x, y, z)"
         )));
     }
-    let target = Pose::from_position_quaternion(
-        [v[0], v[1], v[2]],
-        [v[3] / qn, v[4] / qn, v[5] / qn, v[6] / qn],
-    );
+    let target = Pose::from_position_quaternion([v[0], v[1], v[2]], [v[3] / qn, v[4] / qn, v[5] / qn, v[6] / qn]);
     let seed = match &args.seed {
         Some(s) => parse_joints(s, robot.dof())?,
         None => vec![0.0; robot.dof()],
@@ -87,10 +84,7 @@ pub fn run(args: &IkArgs) -> CliResult {
         println!("{}", serde_json::json!({ "solutions": sols }));
     } else {
         for r in &rows {
-            let joints: Vec<String> =
-                r.q.iter()
-                    .map(|v| format!("{:10.5}", v.to_degrees()))
-                    .collect();
+            let joints: Vec<String> = r.q.iter().map(|v| format!("{:10.5}", v.to_degrees())).collect();
             let sing = if r.singular.is_empty() {
                 String::new()
             } else {
@@ -100,18 +94,15 @@ pub fn run(args: &IkArgs) -> CliResult {
         }
     }
     if rows.is_empty() {
-        return Err(CliError::negative("no solution within joint limits: the pose is out of reach or every solution violates a limit"));
+        return Err(CliError::negative(
+            "no solution within joint limits: the pose is out of reach or every solution violates a limit",
+        ));
     }
     Ok(())
 }
 
 /// Numerical IK from the seed and a fixed set of spread-out seeds; distinct solutions only.
-fn numerical_solutions(
-    chain: &Chain,
-    robot: &ps_model::Robot,
-    target: &Pose,
-    seed: &[f64],
-) -> Vec<Row> {
+fn numerical_solutions(chain: &Chain, robot: &ps_model::Robot, target: &Pose, seed: &[f64]) -> Vec<Row> {
     let lower: Vec<f64> = robot
         .joints
         .iter()

@@ -4,3 +4,4 @@ pub mod common;
 pub mod energy;
 pub mod fk;
 pub mod ik;
+pub mod trace;

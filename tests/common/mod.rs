@@ -35,10 +35,7 @@ pub fn broken_robot(from: &str, to: &str) -> (tempfile::TempDir, PathBuf) {
     copy_dir(&repo().join("robots/irb1600"), dir.path());
     let urdf = dir.path().join("irb1600_10_12.urdf");
     let text = std::fs::read_to_string(&urdf).unwrap();
-    assert!(
-        text.contains(from),
-        "test fixture: '{from}' not in the URDF"
-    );
+    assert!(text.contains(from), "test fixture: '{from}' not in the URDF");
     std::fs::write(&urdf, text.replacen(from, to, 1)).unwrap();
     (dir, urdf)
 }
@@ -61,10 +58,7 @@ pub fn copy_dir(from: &Path, to: &Path) {
 pub fn assert_input_error(o: &Output, file: &Path, needles: &[&str]) {
     let err = stderr(o);
     assert_eq!(o.status.code(), Some(2), "stderr: {err}");
-    assert!(
-        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
-        "{err}"
-    );
+    assert!(!err.contains("panicked") && !err.contains("RUST_BACKTRACE"), "{err}");
     assert!(err.starts_with("error: "), "{err}");
     let name = file.file_name().unwrap().to_string_lossy();
     assert!(

@@ -1,1 +1,1 @@
-
+//! Collision checking (see the collision issue).

@@ -38,9 +38,7 @@ impl std::str::FromStr for Regen {
             "dc-bus" => Ok(Regen::DcBus),
             "none" => Ok(Regen::None),
             "full" => Ok(Regen::Full),
-            _ => Err(format!(
-                "unknown regeneration policy '{s}': use dc-bus, none or full"
-            )),
+            _ => Err(format!("unknown regeneration policy '{s}': use dc-bus, none or full")),
         }
     }
 }
@@ -99,10 +97,7 @@ impl PowerModel {
                     })
                     .collect()
             }),
-            smoothing_rad_s: drives
-                .map(|d| d.friction_smoothing_rad_s)
-                .unwrap_or(0.5)
-                .max(1e-9),
+            smoothing_rad_s: drives.map(|d| d.friction_smoothing_rad_s).unwrap_or(0.5).max(1e-9),
             regen,
             standby_power_w: drives.map(|d| d.standby_power_w).unwrap_or(0.0),
         }
@@ -129,14 +124,7 @@ impl PowerModel {
     /// Motor-side torque and electrical power of every axis, and the total after the regeneration
     /// policy. Without drives, `tau_motor` is the joint torque and `p_axis` is `τ qd`.
     #[inline]
-    pub fn axis_power(
-        &self,
-        tau: &[f64],
-        qd: &[f64],
-        qdd: &[f64],
-        tau_motor: &mut [f64],
-        p_axis: &mut [f64],
-    ) -> f64 {
+    pub fn axis_power(&self, tau: &[f64], qd: &[f64], qdd: &[f64], tau_motor: &mut [f64], p_axis: &mut [f64]) -> f64 {
         match &self.axes {
             None => {
                 for i in 0..tau.len() {
@@ -150,12 +138,8 @@ impl PowerModel {
                     let w = a.ratio * qd[i];
                     let sgn_w = (w * inv_s).tanh();
                     let drive = 0.5 * (1.0 + tau[i].signum() * sgn_w);
-                    let load =
-                        tau[i] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
-                    let tm = load
-                        + a.rotor_inertia * a.ratio * qdd[i]
-                        + a.coulomb * sgn_w
-                        + a.viscous * w;
+                    let load = tau[i] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
+                    let tm = load + a.rotor_inertia * a.ratio * qdd[i] + a.coulomb * sgn_w + a.viscous * w;
                     let current = tm / a.kt;
                     tau_motor[i] = tm;
                     p_axis[i] = tm * w + 3.0 * a.resistance * current * current + a.drive_loss;

@@ -27,42 +27,45 @@ impl JointTrajectory {
         (&self.q[r.clone()], &self.qd[r.clone()], &self.qdd[r])
     }
 
-    /// Fills `qd` and `qdd` from `q` by central differences on the (possibly non-uniform) time
-    /// grid: second-order three-point formulas inside; at each end the one-sided three-point
-    /// formula for `qd` and the neighbour's `qdd`. Needs at least 3 samples.
+    /// Fills `qd` and `qdd` from `q` by [`central_differences`]. Needs at least 3 samples
+    /// (fewer give zeros).
     pub fn differentiate(&mut self) {
         let (n, d) = (self.len(), self.dof);
         self.qd.resize(n * d, 0.0);
         self.qdd.resize(n * d, 0.0);
-        if n < 3 {
-            self.qd.iter_mut().for_each(|v| *v = 0.0);
-            self.qdd.iter_mut().for_each(|v| *v = 0.0);
-            return;
+        central_differences(&self.t, &self.q, d, &mut self.qd, &mut self.qdd);
+    }
+}
+
+/// First and second derivatives of `y` (row-major, `dof` columns) over the (possibly non-uniform)
+/// grid `x`: second-order three-point formulas inside; at each end the one-sided three-point
+/// formula for the first derivative and the neighbour's second derivative. With fewer than 3
+/// points both are zero.
+pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2: &mut [f64]) {
+    let (n, d) = (x.len(), dof);
+    if n < 3 {
+        d1[..n * d].iter_mut().for_each(|v| *v = 0.0);
+        d2[..n * d].iter_mut().for_each(|v| *v = 0.0);
+        return;
+    }
+    for k in 1..n - 1 {
+        let (hm, hp) = (x[k] - x[k - 1], x[k + 1] - x[k]);
+        for i in 0..d {
+            let (a, b, c) = (y[(k - 1) * d + i], y[k * d + i], y[(k + 1) * d + i]);
+            let (sm, sp) = ((b - a) / hm, (c - b) / hp);
+            d1[k * d + i] = (sm * hp + sp * hm) / (hm + hp);
+            d2[k * d + i] = 2.0 * (sp - sm) / (hm + hp);
         }
-        for k in 1..n - 1 {
-            let (hm, hp) = (self.t[k] - self.t[k - 1], self.t[k + 1] - self.t[k]);
-            for i in 0..d {
-                let (a, b, c) = (
-                    self.q[(k - 1) * d + i],
-                    self.q[k * d + i],
-                    self.q[(k + 1) * d + i],
-                );
-                let (sm, sp) = ((b - a) / hm, (c - b) / hp);
-                self.qd[k * d + i] = (sm * hp + sp * hm) / (hm + hp);
-                self.qdd[k * d + i] = 2.0 * (sp - sm) / (hm + hp);
-            }
-        }
-        // Ends: derivative of the parabola through the first (last) three samples.
-        for (k, k1, k2) in [(0, 1, 2), (n - 1, n - 2, n - 3)] {
-            let (t0, t1, t2) = (self.t[k], self.t[k1], self.t[k2]);
-            for i in 0..d {
-                let (y0, y1, y2) = (self.q[k * d + i], self.q[k1 * d + i], self.q[k2 * d + i]);
-                let l0 = (2.0 * t0 - t1 - t2) / ((t0 - t1) * (t0 - t2));
-                let l1 = (t0 - t2) / ((t1 - t0) * (t1 - t2));
-                let l2 = (t0 - t1) / ((t2 - t0) * (t2 - t1));
-                self.qd[k * d + i] = y0 * l0 + y1 * l1 + y2 * l2;
-                self.qdd[k * d + i] = self.qdd[k1 * d + i];
-            }
+    }
+    // Ends: derivative of the parabola through the first (last) three points.
+    for (k, k1, k2) in [(0, 1, 2), (n - 1, n - 2, n - 3)] {
+        let (t0, t1, t2) = (x[k], x[k1], x[k2]);
+        let l0 = (2.0 * t0 - t1 - t2) / ((t0 - t1) * (t0 - t2));
+        let l1 = (t0 - t2) / ((t1 - t0) * (t1 - t2));
+        let l2 = (t0 - t1) / ((t2 - t0) * (t2 - t1));
+        for i in 0..d {
+            d1[k * d + i] = y[k * d + i] * l0 + y[k1 * d + i] * l1 + y[k2 * d + i] * l2;
+            d2[k * d + i] = d2[k1 * d + i];
         }
     }
 }
@@ -167,15 +170,7 @@ impl EnergyWorkspace {
 
     /// Adds one sample at time `t` (increasing); results of this sample are in `self.out`.
     #[inline]
-    pub fn push(
-        &mut self,
-        model: &DynamicsModel,
-        power: &PowerModel,
-        t: f64,
-        q: &[f64],
-        qd: &[f64],
-        qdd: &[f64],
-    ) {
+    pub fn push(&mut self, model: &DynamicsModel, power: &PowerModel, t: f64, q: &[f64], qd: &[f64], qdd: &[f64]) {
         let o = &mut self.out;
         rnea(model, &mut self.data, q, qd, qdd, &mut o.tau);
         o.p_total = power.axis_power(&o.tau, qd, qdd, &mut o.tau_motor, &mut o.p_axis);
@@ -187,8 +182,7 @@ impl EnergyWorkspace {
             let h = 0.5 * (t - self.prev_t);
             o.energy += h * (o.p_total + self.prev_p_total);
             for i in 0..n {
-                self.energy_axis[i] +=
-                    h * (power.axis_share(o.p_axis[i]) + power.axis_share(self.prev_p_axis[i]));
+                self.energy_axis[i] += h * (power.axis_share(o.p_axis[i]) + power.axis_share(self.prev_p_axis[i]));
                 self.tau_sq_int[i] += h * (o.tau[i] * o.tau[i] + self.prev_tau_sq[i]);
                 self.tm_sq_int[i] += h * (o.tau_motor[i] * o.tau_motor[i] + self.prev_tm_sq[i]);
             }

@@ -19,13 +19,7 @@ pub fn energy_columns(dof: usize, with_time: bool) -> Vec<String> {
 
 /// Appends the values of [`energy_columns`] (without `t`) for one sample, formatted to read back
 /// exactly (Rust's shortest round-trip form).
-pub fn push_energy_fields(
-    q: &[f64],
-    qd: &[f64],
-    qdd: &[f64],
-    out: &SampleOutput,
-    fields: &mut Vec<String>,
-) {
+pub fn push_energy_fields(q: &[f64], qd: &[f64], qdd: &[f64], out: &SampleOutput, fields: &mut Vec<String>) {
     for v in q
         .iter()
         .chain(qd)

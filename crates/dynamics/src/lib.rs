@@ -12,9 +12,6 @@ pub mod rnea;
 
 pub use drive::{PowerModel, Regen};
 pub use energy::{
-    trajectory_energy, EnergySummary, EnergyWorkspace, JointTrajectory, SampleOutput,
+    central_differences, trajectory_energy, EnergySummary, EnergyWorkspace, JointTrajectory, SampleOutput,
 };
-pub use rnea::{
-    gravity_torques, mass_matrix, rnea, rnea_with_gravity, DynamicsData, DynamicsModel,
-    STANDARD_GRAVITY,
-};
+pub use rnea::{gravity_torques, mass_matrix, rnea, rnea_with_gravity, DynamicsData, DynamicsModel, STANDARD_GRAVITY};

@@ -56,8 +56,7 @@ impl DynamicsModel {
                 let mut inertial = robot.bodies[k].inertial;
                 if k == n {
                     if let Some(t) = tool.filter(|t| t.inertial.mass > 0.0) {
-                        inertial =
-                            inertial.combined(&t.inertial.transformed(&robot.tip_in_last_body));
+                        inertial = inertial.combined(&t.inertial.transformed(&robot.tip_in_last_body));
                     }
                 }
                 body_dyn(&inertial)
@@ -114,14 +113,7 @@ fn body_dyn(i: &Inertial) -> BodyDyn {
 /// Joint torques (N·m, or N for prismatic joints) for joint positions `q`, velocities `qd` and
 /// accelerations `qdd`, gravity and the tool included; friction and motor inertia excluded.
 #[inline]
-pub fn rnea(
-    model: &DynamicsModel,
-    data: &mut DynamicsData,
-    q: &[f64],
-    qd: &[f64],
-    qdd: &[f64],
-    tau: &mut [f64],
-) {
+pub fn rnea(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], qd: &[f64], qdd: &[f64], tau: &mut [f64]) {
     rnea_with_gravity(model, data, q, qd, qdd, &model.gravity_in_base, tau);
 }
 
@@ -133,12 +125,7 @@ pub fn gravity_torques(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64]
 }
 
 /// Joint-space mass matrix M(q) (n x n), one RNEA column per joint (qd = 0, no gravity).
-pub fn mass_matrix(
-    model: &DynamicsModel,
-    data: &mut DynamicsData,
-    q: &[f64],
-    m: &mut DMatrix<f64>,
-) {
+pub fn mass_matrix(model: &DynamicsModel, data: &mut DynamicsData, q: &[f64], m: &mut DMatrix<f64>) {
     let n = model.dof();
     let zero = std::mem::take(&mut data.zero);
     let mut unit = std::mem::take(&mut data.unit);
@@ -183,11 +170,7 @@ pub fn rnea_with_gravity(
         let (w, dw, a) = match model.kinds[k - 1] {
             JointKind::Revolute => {
                 let w = w_in + z * qd[k - 1];
-                (
-                    w,
-                    dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])),
-                    a_origin,
-                )
+                (w, dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])), a_origin)
             }
             JointKind::Prismatic => (
                 w_in,

@@ -6,16 +6,8 @@ use std::path::PathBuf;
 
 fn drives() -> (ps_model::Robot, Drives) {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let robot = load_urdf(
-        &root.join("robots/irb1600/irb1600_10_12.urdf"),
-        &UrdfOptions::default(),
-    )
-    .unwrap();
-    let d = Drives::load(
-        &root.join("robots/irb1600/irb1600_10_12.drives.toml"),
-        &robot,
-    )
-    .unwrap();
+    let robot = load_urdf(&root.join("robots/irb1600/irb1600_10_12.urdf"), &UrdfOptions::default()).unwrap();
+    let d = Drives::load(&root.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
     (robot, d)
 }
 
@@ -34,11 +26,7 @@ fn zero_speed_gives_copper_and_drive_loss_only() {
         assert!((tm[i] - tm_expected).abs() < 1e-12);
         let current = tm_expected / a.torque_constant_nm_per_a;
         let expected = 3.0 * a.winding_resistance_ohm * current * current + a.drive_loss_w;
-        assert!(
-            (p[i] - expected).abs() < 1e-9,
-            "axis {i}: {} vs {expected}",
-            p[i]
-        );
+        assert!((p[i] - expected).abs() < 1e-9, "axis {i}: {} vs {expected}", p[i]);
     }
 }
 
@@ -85,14 +73,9 @@ fn regeneration_policies_are_ordered_on_a_braking_trajectory() {
         }
     }
     tr.differentiate();
-    let e = |regen| {
-        trajectory_energy(&model, &PowerModel::new(Some(&d), regen), &tr, |_, _| {}).energy_j
-    };
+    let e = |regen| trajectory_energy(&model, &PowerModel::new(Some(&d), regen), &tr, |_, _| {}).energy_j;
     let (full, bus, none) = (e(Regen::Full), e(Regen::DcBus), e(Regen::None));
-    assert!(
-        full < bus && bus < none,
-        "full {full} dc-bus {bus} none {none}"
-    );
+    assert!(full < bus && bus < none, "full {full} dc-bus {bus} none {none}");
     // Mechanical-only model (no drives) is reported as such.
     assert!(!PowerModel::new(None, Regen::DcBus).has_drives());
 }

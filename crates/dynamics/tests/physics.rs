@@ -62,11 +62,7 @@ impl Lagrangian<'_> {
         (1..=n)
             .map(|k| {
                 let b = self.model.body_inertial(k);
-                -b.mass
-                    * self
-                        .model
-                        .gravity_in_base
-                        .dot(&bodies[k].transform_point(&b.com))
+                -b.mass * self.model.gravity_in_base.dot(&bodies[k].transform_point(&b.com))
             })
             .sum()
     }
@@ -80,21 +76,16 @@ impl Lagrangian<'_> {
     fn torques(&self, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
         let n = q.len();
         let h = 1e-6;
-        let shift = |q: &[f64], d: &[f64], s: f64| {
-            q.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>()
-        };
+        let shift = |q: &[f64], d: &[f64], s: f64| q.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>();
         let m = self.mass_matrix(q);
-        let mdot =
-            (self.mass_matrix(&shift(q, qd, h)) - self.mass_matrix(&shift(q, qd, -h))) / (2.0 * h);
+        let mdot = (self.mass_matrix(&shift(q, qd, h)) - self.mass_matrix(&shift(q, qd, -h))) / (2.0 * h);
         let v = DVector::from_column_slice(qd);
         let mut tau = &m * DVector::from_column_slice(qdd) + mdot * &v;
         for i in 0..n {
             let mut e = vec![0.0; n];
             e[i] = 1.0;
-            let dt = (self.kinetic(&shift(q, &e, h), qd) - self.kinetic(&shift(q, &e, -h), qd))
-                / (2.0 * h);
-            let dv =
-                (self.potential(&shift(q, &e, h)) - self.potential(&shift(q, &e, -h))) / (2.0 * h);
+            let dt = (self.kinetic(&shift(q, &e, h), qd) - self.kinetic(&shift(q, &e, -h), qd)) / (2.0 * h);
+            let dv = (self.potential(&shift(q, &e, h)) - self.potential(&shift(q, &e, -h))) / (2.0 * h);
             tau[i] += dv - dt;
         }
         tau
@@ -112,9 +103,7 @@ fn random_state(rng: &mut SmallRng, robot: &Robot) -> (Vec<f64>, Vec<f64>, Vec<f
         .iter()
         .map(|j| rng.random_range(-j.speed_limit..j.speed_limit))
         .collect();
-    let qdd = (0..robot.dof())
-        .map(|_| rng.random_range(-10.0..10.0))
-        .collect();
+    let qdd = (0..robot.dof()).map(|_| rng.random_range(-10.0..10.0)).collect();
     (q, qd, qdd)
 }
 
@@ -245,8 +234,7 @@ fn power_balance_without_friction() {
         let last = tr.len() - 1;
         let (q0, qd0, _) = tr.sample(0);
         let (q1, qd1, _) = tr.sample(last);
-        let delta =
-            lag.kinetic(q1, qd1) + lag.potential(q1) - lag.kinetic(q0, qd0) - lag.potential(q0);
+        let delta = lag.kinetic(q1, qd1) + lag.potential(q1) - lag.kinetic(q0, qd0) - lag.potential(q0);
         errors.push((e.energy_j - delta).abs());
         assert!(
             (e.energy_j - delta).abs() < 1e-3 * delta.abs().max(1.0),
@@ -255,10 +243,7 @@ fn power_balance_without_friction() {
         );
     }
     // Trapezoidal rule: the error shrinks (about 4x per halving).
-    assert!(
-        errors[1] < errors[0] * 0.5 && errors[2] < errors[1] * 0.5,
-        "{errors:?}"
-    );
+    assert!(errors[1] < errors[0] * 0.5 && errors[2] < errors[1] * 0.5, "{errors:?}");
 }
 
 #[test]
@@ -287,10 +272,7 @@ fn finite_difference_derivatives_are_second_order_on_non_uniform_grids() {
         let t = tr.t[k];
         assert!((tr.qd[k] - 2.0 * (2.0 * t).cos()).abs() < 2e-4, "qd at {k}");
         if k > 0 && k + 1 < tr.len() {
-            assert!(
-                (tr.qdd[k] + 4.0 * (2.0 * t).sin()).abs() < 2e-2,
-                "qdd at {k}"
-            );
+            assert!((tr.qdd[k] + 4.0 * (2.0 * t).sin()).abs() < 2e-2, "qdd at {k}");
         }
     }
 }

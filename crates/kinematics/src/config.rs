@@ -47,17 +47,9 @@ impl Config {
 
     pub fn from_index(i: usize) -> Config {
         Config {
-            shoulder: if i & 4 == 0 {
-                Shoulder::Front
-            } else {
-                Shoulder::Back
-            },
+            shoulder: if i & 4 == 0 { Shoulder::Front } else { Shoulder::Back },
             elbow: if i & 2 == 0 { Elbow::Up } else { Elbow::Down },
-            wrist: if i & 1 == 0 {
-                Wrist::NoFlip
-            } else {
-                Wrist::Flip
-            },
+            wrist: if i & 1 == 0 { Wrist::NoFlip } else { Wrist::Flip },
         }
     }
 

@@ -30,10 +30,7 @@ impl Chain {
                 .iter()
                 .map(|j| ChainJoint {
                     origin: j.origin_in_parent,
-                    origin_rotation_is_identity: (j.origin_in_parent.rotation
-                        - Matrix3::identity())
-                    .norm()
-                        == 0.0,
+                    origin_rotation_is_identity: (j.origin_in_parent.rotation - Matrix3::identity()).norm() == 0.0,
                     axis: j.axis,
                     kind: j.kind,
                 })
@@ -115,12 +112,7 @@ impl Chain {
     /// Geometric Jacobian of the point `point_in_base` (rigidly attached to the last body) in base
     /// coordinates: column k = [linear; angular] velocity per unit speed of joint k.
     /// `body_in_base` comes from [`Chain::body_poses`].
-    pub fn jacobian_columns(
-        &self,
-        body_in_base: &[Pose],
-        point_in_base: &Vector3<f64>,
-        columns: &mut [[f64; 6]],
-    ) {
+    pub fn jacobian_columns(&self, body_in_base: &[Pose], point_in_base: &Vector3<f64>, columns: &mut [[f64; 6]]) {
         for k in 1..=self.dof() {
             let j = &self.joints[k - 1];
             let frame = &body_in_base[k];

@@ -4,11 +4,13 @@
 //! Frames: everything is in the robot base frame unless a name says otherwise; the "tip" is the
 //! URDF tip link (the flange, `tool0`), the TCP is the tip composed with the tool.
 
+pub mod arm;
 pub mod config;
 pub mod fk;
 pub mod numeric;
 pub mod opw;
 
+pub use arm::ArmIk;
 pub use config::{Config, Elbow, Shoulder, Wrist};
 pub use fk::Chain;
 pub use numeric::{NotConverged, NumericalIk};

@@ -76,10 +76,7 @@ impl NumericalIk {
             let Some(y) = jjt.lu().solve(&e) else {
                 break;
             };
-            let mut step: Vec<f64> = cols
-                .iter()
-                .map(|c| Vector6::from_column_slice(c).dot(&y))
-                .collect();
+            let mut step: Vec<f64> = cols.iter().map(|c| Vector6::from_column_slice(c).dot(&y)).collect();
             let norm = step.iter().map(|s| s * s).sum::<f64>().sqrt();
             if norm > self.max_step {
                 step.iter_mut().for_each(|s| *s *= self.max_step / norm);
@@ -101,11 +98,7 @@ impl NumericalIk {
 
 /// Axis times angle of the rotation `r`, accurate for small angles (where the skew part is used).
 fn rotation_error(r: &Matrix3<f64>) -> Vector3<f64> {
-    let vee = Vector3::new(
-        r[(2, 1)] - r[(1, 2)],
-        r[(0, 2)] - r[(2, 0)],
-        r[(1, 0)] - r[(0, 1)],
-    ) * 0.5;
+    let vee = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]) * 0.5;
     let s = vee.norm();
     let angle = s.atan2((r.trace() - 1.0) * 0.5);
     if angle > 3.0 {

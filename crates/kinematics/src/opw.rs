@@ -200,9 +200,7 @@ impl OpwSolver {
             return Err(NotOpw("axis 4 is not perpendicular to axis 3".into()));
         }
         if u5.dot(&u4).abs() > GEOMETRY_TOL || u6.dot(&u5).abs() > GEOMETRY_TOL {
-            return Err(NotOpw(
-                "wrist axes are not mutually orthogonal in sequence".into(),
-            ));
+            return Err(NotOpw("wrist axes are not mutually orthogonal in sequence".into()));
         }
         let mut e = w - p(3);
         e -= y * e.dot(&y);
@@ -266,9 +264,7 @@ impl OpwSolver {
             k: a2.hypot(c3),
         };
         let flange0 = solver.fk_opw(&solver.theta_of(&[0.0; 6]));
-        solver.tip_in_opw_flange = flange0
-            .inverse()
-            .compose(&solver.base_in_opw_base.compose(&tip0));
+        solver.tip_in_opw_flange = flange0.inverse().compose(&solver.base_in_opw_base.compose(&tip0));
         solver.opw_flange_in_tip = solver.tip_in_opw_flange.inverse();
 
         // Verify: both FKs agree at pseudo-random joint vectors (a fixed LCG: deterministic).
@@ -340,11 +336,7 @@ impl OpwSolver {
         } else {
             Wrist::Flip
         };
-        Config {
-            shoulder,
-            elbow,
-            wrist,
-        }
+        Config { shoulder, elbow, wrist }
     }
 
     /// All solutions within joint limits for the tip pose `tip_in_base`; each axis takes the turn
@@ -359,8 +351,7 @@ impl OpwSolver {
                     continue;
                 };
                 for wrist in [Wrist::NoFlip, Wrist::Flip] {
-                    let (t456, wrist_singular) =
-                        self.wrist_angles(&target.rotation, &arm, wrist, &seed_t);
+                    let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, wrist, &seed_t);
                     if wrist_singular && wrist == Wrist::Flip {
                         continue; // same joint vector as the no-flip solution
                     }
@@ -368,11 +359,7 @@ impl OpwSolver {
                     if let Ok(q) = self.to_joints(&t, seed) {
                         out.items[out.len] = IkSolution {
                             q,
-                            config: Config {
-                                shoulder,
-                                elbow,
-                                wrist,
-                            },
+                            config: Config { shoulder, elbow, wrist },
                             singularity: Singularity {
                                 wrist: wrist_singular,
                                 shoulder: arm.shoulder_singular,
@@ -386,24 +373,41 @@ impl OpwSolver {
         }
     }
 
-    /// The solution of one configuration, each axis on the turn nearest to `seed` (for tracking a
-    /// path: pass the previous sample).
+    /// The solution of one configuration, each axis on the turn nearest to `seed` among those
+    /// within its limits.
     #[inline]
-    pub fn solve_config(
+    pub fn solve_config(&self, tip_in_base: &Pose, config: Config, seed: &[f64; 6]) -> Result<IkSolution, IkFailure> {
+        self.solve_one(tip_in_base, config, seed, false)
+    }
+
+    /// For tracking a path: the solution of one configuration with every axis on the turn nearest
+    /// to `seed` (the previous sample), which must be within limits. A continuous motion never
+    /// changes turn, so a value past a limit is a [`IkFailure::JointLimit`], not a jump.
+    #[inline]
+    pub fn solve_tracking(&self, tip_in_base: &Pose, config: Config, seed: &[f64; 6]) -> Result<IkSolution, IkFailure> {
+        self.solve_one(tip_in_base, config, seed, true)
+    }
+
+    #[inline]
+    fn solve_one(
         &self,
         tip_in_base: &Pose,
         config: Config,
         seed: &[f64; 6],
+        tracking: bool,
     ) -> Result<IkSolution, IkFailure> {
         let target = self.opw_target(tip_in_base);
         let seed_t = self.theta_of(seed);
         let arm = self
             .arm_angles(&target, config.shoulder, config.elbow, &seed_t)
             .ok_or(IkFailure::Unreachable)?;
-        let (t456, wrist_singular) =
-            self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
+        let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
         let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
-        let q = self.to_joints(&t, seed)?;
+        let q = if tracking {
+            self.to_joints_tracking(&t, seed)?
+        } else {
+            self.to_joints(&t, seed)?
+        };
         Ok(IkSolution {
             q,
             config,
@@ -423,13 +427,7 @@ impl OpwSolver {
     }
 
     #[inline]
-    fn arm_angles(
-        &self,
-        target: &Pose,
-        shoulder: Shoulder,
-        elbow: Elbow,
-        seed_t: &[f64; 6],
-    ) -> Option<ArmAngles> {
+    fn arm_angles(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed_t: &[f64; 6]) -> Option<ArmAngles> {
         let p = &self.params;
         let ez = target.rotation.column(2);
         let c = target.translation - ez * p.c4;
@@ -451,18 +449,10 @@ impl OpwSolver {
         let c2 = p.c2;
         // (t1, s², angle of the wrist centre seen from axis 2)
         let (t1, s2, gamma) = match shoulder {
-            Shoulder::Front => (
-                psi - p.b.atan2(nx1 + p.a1),
-                nx1 * nx1 + tmp3 * tmp3,
-                nx1.atan2(tmp3),
-            ),
+            Shoulder::Front => (psi - p.b.atan2(nx1 + p.a1), nx1 * nx1 + tmp3 * tmp3, nx1.atan2(tmp3)),
             Shoulder::Back => {
                 let n2 = nx1 + 2.0 * p.a1;
-                (
-                    psi + p.b.atan2(nx1 + p.a1) - PI,
-                    n2 * n2 + tmp3 * tmp3,
-                    -n2.atan2(tmp3),
-                )
+                (psi + p.b.atan2(nx1 + p.a1) - PI, n2 * n2 + tmp3 * tmp3, -n2.atan2(tmp3))
             }
         };
         let s = s2.sqrt();
@@ -497,13 +487,7 @@ impl OpwSolver {
     }
 
     #[inline]
-    fn wrist_angles(
-        &self,
-        r: &Matrix3<f64>,
-        arm: &ArmAngles,
-        wrist: Wrist,
-        seed_t: &[f64; 6],
-    ) -> ([f64; 3], bool) {
+    fn wrist_angles(&self, r: &Matrix3<f64>, arm: &ArmAngles, wrist: Wrist, seed_t: &[f64; 6]) -> ([f64; 3], bool) {
         let (s1, c1) = arm.t1.sin_cos();
         let (s23, c23) = (arm.t2 + arm.t3).sin_cos();
         let m = r[(0, 2)] * s23 * c1 + r[(1, 2)] * s23 * s1 + r[(2, 2)] * c23;
@@ -521,8 +505,7 @@ impl OpwSolver {
             };
         }
         let t5 = sin5.atan2(m);
-        let t4 = (r[(1, 2)] * c1 - r[(0, 2)] * s1)
-            .atan2(r[(0, 2)] * c23 * c1 + r[(1, 2)] * c23 * s1 - r[(2, 2)] * s23);
+        let t4 = (r[(1, 2)] * c1 - r[(0, 2)] * s1).atan2(r[(0, 2)] * c23 * c1 + r[(1, 2)] * c23 * s1 - r[(2, 2)] * s23);
         let t6 = (r[(0, 1)] * s23 * c1 + r[(1, 1)] * s23 * s1 + r[(2, 1)] * c23)
             .atan2(-r[(0, 0)] * s23 * c1 - r[(1, 0)] * s23 * s1 - r[(2, 0)] * c23);
         match wrist {
@@ -531,18 +514,30 @@ impl OpwSolver {
         }
     }
 
+    /// OPW angles to URDF joint values on the turn nearest to `seed`, which must be within limits.
+    #[inline]
+    fn to_joints_tracking(&self, t: &[f64; 6], seed: &[f64; 6]) -> Result<[f64; 6], IkFailure> {
+        let mut q = [0.0; 6];
+        for i in 0..6 {
+            let v = nearest_turn(self.sign[i] * (t[i] - self.offset[i]), seed[i]);
+            if v < self.lower[i] - LIMIT_TOL || v > self.upper[i] + LIMIT_TOL {
+                return Err(IkFailure::JointLimit { axis: i, value: v });
+            }
+            q[i] = v.clamp(self.lower[i], self.upper[i]);
+        }
+        Ok(q)
+    }
+
     /// OPW angles to URDF joint values on the turn nearest to `seed` within limits.
     #[inline]
     fn to_joints(&self, t: &[f64; 6], seed: &[f64; 6]) -> Result<[f64; 6], IkFailure> {
         let mut q = [0.0; 6];
         for i in 0..6 {
             let raw = self.sign[i] * (t[i] - self.offset[i]);
-            q[i] = nearest_turn_within(raw, seed[i], self.lower[i], self.upper[i]).ok_or(
-                IkFailure::JointLimit {
-                    axis: i,
-                    value: nearest_turn(raw, seed[i]),
-                },
-            )?;
+            q[i] = nearest_turn_within(raw, seed[i], self.lower[i], self.upper[i]).ok_or(IkFailure::JointLimit {
+                axis: i,
+                value: nearest_turn(raw, seed[i]),
+            })?;
         }
         Ok(q)
     }

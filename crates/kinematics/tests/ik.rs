@@ -4,8 +4,7 @@ use rand::{rngs::SmallRng, Rng, SeedableRng};
 use std::path::PathBuf;
 
 fn bundled() -> Robot {
-    let p =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
     load_urdf(&p, &UrdfOptions::default()).unwrap()
 }
 
@@ -65,21 +64,14 @@ fn ik_round_trip_and_completeness_on_random_joint_vectors() {
                 (t.translation - target.translation).norm() < 1e-9,
                 "position error at {q:?}"
             );
-            assert!(
-                t.rotation_angle_to(&target) < 1e-9,
-                "rotation error at {q:?}"
-            );
+            assert!(t.rotation_angle_to(&target) < 1e-9, "rotation error at {q:?}");
             for (i, v) in sol.q.iter().enumerate() {
                 assert!(robot.joints[i].within_limits(*v, 1e-12));
             }
             assert_eq!(s.config_of(&sol.q), sol.config, "label of {:?}", sol.q);
             found |= sol.q.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6);
         }
-        assert!(
-            found,
-            "generating vector {q:?} not among {:?}",
-            out.as_slice()
-        );
+        assert!(found, "generating vector {q:?} not among {:?}", out.as_slice());
         // The one-configuration solver returns exactly the generating vector.
         let one = s.solve_config(&target, s.config_of(&q), &q).unwrap();
         assert!(one.q.iter().zip(&q).all(|(a, b)| (a - b).abs() < 1e-6));
@@ -110,8 +102,8 @@ fn singular_poses_give_finite_correct_solutions() {
     let s = OpwSolver::from_robot(&robot).unwrap();
     let mut out = Default::default();
     let cases = [
-        [0.3, 0.2, -0.4, 0.7, 0.0, -0.5], // wrist: q5 = 0
-        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],   // wrist at the zero pose
+        [0.3, 0.2, -0.4, 0.7, 0.0, -0.5],                        // wrist: q5 = 0
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],                          // wrist at the zero pose
         [0.0, 0.3, -std::f64::consts::FRAC_PI_2, 0.0, 0.4, 0.0], // elbow stretched (forearm along the lower arm)
     ];
     for q in cases {
@@ -121,10 +113,7 @@ fn singular_poses_give_finite_correct_solutions() {
         for sol in out.as_slice() {
             assert!(sol.q.iter().all(|v| v.is_finite()));
             let t = chain.tip_pose(&sol.q);
-            assert!(
-                (t.translation - target.translation).norm() < 1e-9,
-                "{q:?} -> {sol:?}"
-            );
+            assert!((t.translation - target.translation).norm() < 1e-9, "{q:?} -> {sol:?}");
             assert!(t.rotation_angle_to(&target) < 1e-8);
         }
         assert!(
@@ -167,8 +156,7 @@ fn non_opw_arm_goes_through_the_numerical_fallback() {
     let dir = std::env::temp_dir().join(format!("ps-nonopw-{}", std::process::id()));
     std::fs::create_dir_all(dir.join("meshes")).unwrap();
     std::fs::copy(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../../robots/irb1600/meshes/link_5_collision.stl"),
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/meshes/link_5_collision.stl"),
         dir.join("meshes/link_5_collision.stl"),
     )
     .unwrap();
@@ -194,9 +182,7 @@ fn non_opw_arm_goes_through_the_numerical_fallback() {
     }
     // An unreachable target fails honestly.
     let far = Pose::from_translation(nalgebra::Vector3::new(3.0, 0.0, 0.5));
-    let err = ik
-        .solve(&chain, &lower, &upper, &far, &[0.0; 6])
-        .unwrap_err();
+    let err = ik.solve(&chain, &lower, &upper, &far, &[0.0; 6]).unwrap_err();
     assert!(err.position_error_m > 1.0);
     std::fs::remove_dir_all(dir).ok();
 }

@@ -103,12 +103,7 @@ impl Drives {
                 return Err(InputError::new(
                     path,
                     loc("joint"),
-                    format!(
-                        "'{}' does not match the robot's joint {} '{}'",
-                        a.joint,
-                        i + 1,
-                        name
-                    ),
+                    format!("'{}' does not match the robot's joint {} '{}'", a.joint, i + 1, name),
                     "list the axes in chain order with the URDF joint names",
                 ));
             }
@@ -117,20 +112,12 @@ impl Drives {
                 ("gear_efficiency", a.gear_efficiency, true),
                 ("rotor_inertia_kg_m2", a.rotor_inertia_kg_m2, false),
                 ("coulomb_friction_nm", a.coulomb_friction_nm, false),
-                (
-                    "viscous_friction_nm_s_per_rad",
-                    a.viscous_friction_nm_s_per_rad,
-                    false,
-                ),
+                ("viscous_friction_nm_s_per_rad", a.viscous_friction_nm_s_per_rad, false),
                 ("torque_constant_nm_per_a", a.torque_constant_nm_per_a, true),
                 ("winding_resistance_ohm", a.winding_resistance_ohm, false),
                 ("rated_torque_nm", a.rated_torque_nm, true),
                 ("peak_torque_nm", a.peak_torque_nm, true),
-                (
-                    "acceleration_limit_rad_s2",
-                    a.acceleration_limit_rad_s2,
-                    true,
-                ),
+                ("acceleration_limit_rad_s2", a.acceleration_limit_rad_s2, true),
                 ("drive_loss_w", a.drive_loss_w, false),
             ];
             for (field, v, strictly_positive) in fields {
@@ -139,7 +126,10 @@ impl Drives {
                     return Err(InputError::new(
                         path,
                         loc(field),
-                        format!("{v} is not a finite number {}", if strictly_positive { "> 0" } else { ">= 0" }),
+                        format!(
+                            "{v} is not a finite number {}",
+                            if strictly_positive { "> 0" } else { ">= 0" }
+                        ),
                         "write the value in SI units (see robots/irb1600/README.md for the meaning of each field)",
                     ));
                 }

@@ -14,12 +14,7 @@ pub struct InputError {
 }
 
 impl InputError {
-    pub fn new(
-        file: &Path,
-        location: impl Into<String>,
-        problem: impl Into<String>,
-        fix: impl Into<String>,
-    ) -> Self {
+    pub fn new(file: &Path, location: impl Into<String>, problem: impl Into<String>, fix: impl Into<String>) -> Self {
         Self {
             file: file.to_path_buf(),
             location: location.into(),
@@ -59,11 +54,7 @@ pub fn read_text(path: &Path, what: &str) -> Result<String, InputError> {
 
 /// Parses TOML into `T`, rejecting unknown keys when `T` says `deny_unknown_fields`, and reports
 /// the line and the field path of the first problem.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(
-    path: &Path,
-    text: &str,
-    what: &str,
-) -> Result<T, InputError> {
+pub fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str, what: &str) -> Result<T, InputError> {
     toml::from_str(text).map_err(|e| {
         let (line, col) = match e.span() {
             Some(span) => line_col(text, span.start),

@@ -33,9 +33,7 @@ pub fn write_atomically(
     let mut w = BufWriter::new(file);
     write(&mut w).map_err(|e| fail(e, "write the output file"))?;
     w.flush().map_err(|e| fail(e, "write the output file"))?;
-    w.get_ref()
-        .sync_all()
-        .map_err(|e| fail(e, "write the output file"))?;
+    w.get_ref().sync_all().map_err(|e| fail(e, "write the output file"))?;
     drop(w);
     std::fs::rename(&tmp, path).map_err(|e| fail(e, "move the output file into place"))
 }

@@ -28,10 +28,7 @@ impl Pose {
 
     #[inline]
     pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
-        Self {
-            rotation,
-            translation,
-        }
+        Self { rotation, translation }
     }
 
     #[inline]
@@ -53,9 +50,7 @@ impl Pose {
 
     /// From a position and a unit quaternion (w, x, y, z).
     pub fn from_position_quaternion(p: [f64; 3], wxyz: [f64; 4]) -> Self {
-        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            wxyz[0], wxyz[1], wxyz[2], wxyz[3],
-        ));
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]));
         Self {
             rotation: *q.to_rotation_matrix().matrix(),
             translation: Vector3::new(p[0], p[1], p[2]),
@@ -103,17 +98,12 @@ impl Pose {
         let r = self.rotation.transpose() * other.rotation;
         let c = ((r.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
         // acos loses precision near 0; use the skew part for small angles.
-        let skew = Vector3::new(
-            r[(2, 1)] - r[(1, 2)],
-            r[(0, 2)] - r[(2, 0)],
-            r[(1, 0)] - r[(0, 1)],
-        );
+        let skew = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
         (0.5 * skew.norm()).atan2(c)
     }
 
     pub fn is_finite(&self) -> bool {
-        self.rotation.iter().all(|v| v.is_finite())
-            && self.translation.iter().all(|v| v.is_finite())
+        self.rotation.iter().all(|v| v.is_finite()) && self.translation.iter().all(|v| v.is_finite())
     }
 }
 

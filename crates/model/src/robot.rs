@@ -213,8 +213,6 @@ impl Robot {
 
     /// Index (0 = base) of the body that holds URDF link `name`, if any.
     pub fn body_of_link(&self, name: &str) -> Option<usize> {
-        self.bodies
-            .iter()
-            .position(|b| b.link_names.iter().any(|n| n == name))
+        self.bodies.iter().position(|b| b.link_names.iter().any(|n| n == name))
     }
 }

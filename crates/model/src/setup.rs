@@ -55,11 +55,7 @@ impl RobotSetup {
             ToolChoice::Bundled => Some(Tool::bundled_default()),
             ToolChoice::File(p) => Some(Tool::load(p)?),
         };
-        Ok(RobotSetup {
-            robot,
-            drives,
-            tool,
-        })
+        Ok(RobotSetup { robot, drives, tool })
     }
 
     /// The TCP in the flange frame (identity without a tool).

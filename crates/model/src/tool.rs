@@ -22,10 +22,7 @@ impl FrameToml {
         Pose::from_xyz_rpy(self.xyz_m, self.rpy_deg.map(f64::to_radians))
     }
     fn finite(&self) -> bool {
-        self.xyz_m
-            .iter()
-            .chain(&self.rpy_deg)
-            .all(|v| v.is_finite())
+        self.xyz_m.iter().chain(&self.rpy_deg).all(|v| v.is_finite())
     }
 }
 
@@ -71,12 +68,7 @@ impl ShapeToml {
                 )),
             }
         };
-        if !self
-            .xyz_m
-            .iter()
-            .chain(&self.rpy_deg)
-            .all(|v| v.is_finite())
-        {
+        if !self.xyz_m.iter().chain(&self.rpy_deg).all(|v| v.is_finite()) {
             return Err(InputError::new(
                 file,
                 format!("{loc}.xyz_m/rpy_deg"),
@@ -97,9 +89,7 @@ impl ShapeToml {
                 for v in s {
                     need(Some(v), "size_m")?;
                 }
-                ShapeSpec::Box {
-                    size: Vector3::from(s),
-                }
+                ShapeSpec::Box { size: Vector3::from(s) }
             }
             "cylinder" => ShapeSpec::Cylinder {
                 radius: need(self.radius_m, "radius_m")?,
@@ -207,8 +197,7 @@ impl Tool {
 
     /// The bundled default tool (2.8 kg, as in the published study), built into the program.
     pub fn bundled_default() -> Tool {
-        Self::from_toml(Path::new(BUNDLED_TOOL_NAME), BUNDLED_TOOL_TOML)
-            .expect("the bundled tool file is valid")
+        Self::from_toml(Path::new(BUNDLED_TOOL_NAME), BUNDLED_TOOL_TOML).expect("the bundled tool file is valid")
     }
 
     /// Parses a tool file's text; `path` names it in errors and resolves mesh paths.
@@ -232,9 +221,7 @@ impl Tool {
                 "write finite SI numbers",
             ));
         }
-        let inertia = Matrix3::new(
-            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
-        );
+        let inertia = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
         if t.mass_kg > 0.0 {
             let e = nalgebra::SymmetricEigen::new(inertia).eigenvalues;
             if e.iter().any(|&v| v <= 0.0)
@@ -242,7 +229,12 @@ impl Tool {
                 || e[0] + e[2] < e[1] * (1.0 - 1e-9)
                 || e[1] + e[2] < e[0] * (1.0 - 1e-9)
             {
-                return Err(InputError::new(path, "inertia_kg_m2", "not a physical inertia (positive principal moments satisfying the triangle inequality)", "check ixx..iyz (about the centre of mass, flange axes)"));
+                return Err(InputError::new(
+                    path,
+                    "inertia_kg_m2",
+                    "not a physical inertia (positive principal moments satisfying the triangle inequality)",
+                    "check ixx..iyz (about the centre of mass, flange axes)",
+                ));
             }
         }
         let collision = t

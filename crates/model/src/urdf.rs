@@ -51,12 +51,7 @@ fn pose_of(p: &urdf_rs::Pose) -> Pose {
 }
 
 impl Builder<'_> {
-    fn err(
-        &self,
-        location: impl Into<String>,
-        problem: impl Into<String>,
-        fix: &str,
-    ) -> InputError {
+    fn err(&self, location: impl Into<String>, problem: impl Into<String>, fix: &str) -> InputError {
         InputError::new(self.path, location, problem, fix)
     }
 
@@ -90,10 +85,7 @@ impl Builder<'_> {
             if parent_joint.insert(j.child.link.as_str(), j).is_some() {
                 return Err(self.err(
                     format!("joint '{}'", j.name),
-                    format!(
-                        "link '{}' is the child of two joints (a closed loop)",
-                        j.child.link
-                    ),
+                    format!("link '{}' is the child of two joints (a closed loop)", j.child.link),
                     "a URDF must be a tree: every link has at most one parent joint",
                 ));
             }
@@ -108,11 +100,7 @@ impl Builder<'_> {
         if roots.len() != 1 {
             return Err(self.err(
                 "<robot>",
-                format!(
-                    "expected one root link, found {}: {}",
-                    roots.len(),
-                    roots.join(", ")
-                ),
+                format!("expected one root link, found {}: {}", roots.len(), roots.join(", ")),
                 "connect every link to the base with a joint",
             ));
         }
@@ -169,9 +157,7 @@ impl Builder<'_> {
             if moving && !on_chain {
                 return Err(self.err(
                     format!("joint '{}'", j.name),
-                    format!(
-                        "moving joint off the chain from '{root}' to '{tip}': the robot is not a serial chain"
-                    ),
+                    format!("moving joint off the chain from '{root}' to '{tip}': the robot is not a serial chain"),
                     "placement-scan handles serial arms; remove the branch, make it fixed, or choose another --tip",
                 ));
             }
@@ -199,20 +185,11 @@ impl Builder<'_> {
                     self.add_link(links[child], &link_in_body, body)?;
                     self.fold_fixed_subtree(child, &link_in_body, &chain, &children, &links, body)?;
                 }
-                urdf_rs::JointType::Revolute
-                | urdf_rs::JointType::Continuous
-                | urdf_rs::JointType::Prismatic => {
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous | urdf_rs::JointType::Prismatic => {
                     joints.push(self.joint(j, link_in_body.compose(&origin))?);
                     link_in_body = Pose::IDENTITY;
                     let mut body = self.new_body(child)?;
-                    self.fold_fixed_subtree(
-                        child,
-                        &Pose::IDENTITY,
-                        &chain,
-                        &children,
-                        &links,
-                        &mut body,
-                    )?;
+                    self.fold_fixed_subtree(child, &Pose::IDENTITY, &chain, &children, &links, &mut body)?;
                     if body.inertial.mass <= 0.0 {
                         return Err(self.err(
                             format!("link '{child}'"),
@@ -280,18 +257,12 @@ impl Builder<'_> {
         let l = &j.limit;
         let (kind, mut lower, mut upper) = match j.joint_type {
             urdf_rs::JointType::Prismatic => (JointKind::Prismatic, l.lower, l.upper),
-            urdf_rs::JointType::Continuous => {
-                (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY)
-            }
+            urdf_rs::JointType::Continuous => (JointKind::Revolute, f64::NEG_INFINITY, f64::INFINITY),
             _ => (JointKind::Revolute, l.lower, l.upper),
         };
         if j.joint_type != urdf_rs::JointType::Continuous {
             if lower.is_nan() || upper.is_nan() {
-                return Err(self.err(
-                    loc_limit,
-                    "lower or upper is NaN",
-                    "write finite limits (rad or m)",
-                ));
+                return Err(self.err(loc_limit, "lower or upper is NaN", "write finite limits (rad or m)"));
             }
             if lower > upper {
                 return Err(self.err(
@@ -373,12 +344,7 @@ impl Builder<'_> {
         Ok(())
     }
 
-    fn add_link(
-        &self,
-        l: &urdf_rs::Link,
-        link_in_body: &Pose,
-        body: &mut Body,
-    ) -> Result<(), InputError> {
+    fn add_link(&self, l: &urdf_rs::Link, link_in_body: &Pose, body: &mut Body) -> Result<(), InputError> {
         body.link_names.push(l.name.clone());
         let inertial = self.inertial(l)?;
         if inertial.mass > 0.0 {
@@ -387,11 +353,7 @@ impl Builder<'_> {
         for (i, c) in l.collision.iter().enumerate() {
             let loc = format!("link '{}' <collision> #{}", l.name, i + 1);
             if !finite_all(&c.origin.xyz.0) || !finite_all(&c.origin.rpy.0) {
-                return Err(self.err(
-                    loc,
-                    "<origin> is not finite",
-                    "write finite numbers (m, rad)",
-                ));
+                return Err(self.err(loc, "<origin> is not finite", "write finite numbers (m, rad)"));
             }
             let shape = self.shape(&c.geometry, &loc)?;
             body.collision.push(CollisionSpec {
@@ -413,10 +375,7 @@ impl Builder<'_> {
             i.inertia.iyz,
             i.inertia.izz,
         ];
-        if !finite_all(&iv)
-            || !i.mass.value.is_finite()
-            || !finite_all(&i.origin.xyz.0)
-            || !finite_all(&i.origin.rpy.0)
+        if !finite_all(&iv) || !i.mass.value.is_finite() || !finite_all(&i.origin.xyz.0) || !finite_all(&i.origin.rpy.0)
         {
             return Err(self.err(
                 loc,
@@ -434,14 +393,11 @@ impl Builder<'_> {
         if i.mass.value == 0.0 {
             return Ok(Inertial::ZERO);
         }
-        let tensor = Matrix3::new(
-            iv[0], iv[1], iv[2], iv[1], iv[3], iv[4], iv[2], iv[4], iv[5],
-        );
+        let tensor = Matrix3::new(iv[0], iv[1], iv[2], iv[1], iv[3], iv[4], iv[2], iv[4], iv[5]);
         let eig = nalgebra::SymmetricEigen::new(tensor).eigenvalues;
         let (a, b, c) = (eig[0], eig[1], eig[2]);
         let tol = 1e-9 * (a.abs() + b.abs() + c.abs()).max(1e-12);
-        if a <= 0.0 || b <= 0.0 || c <= 0.0 || a + b < c - tol || a + c < b - tol || b + c < a - tol
-        {
+        if a <= 0.0 || b <= 0.0 || c <= 0.0 || a + b < c - tol || a + c < b - tol || b + c < a - tol {
             return Err(self.err(
                 loc,
                 format!(
@@ -531,11 +487,7 @@ impl Builder<'_> {
             c
         } else {
             let p = Path::new(filename.strip_prefix("file://").unwrap_or(filename));
-            vec![if p.is_absolute() {
-                p.to_path_buf()
-            } else {
-                base.join(p)
-            }]
+            vec![if p.is_absolute() { p.to_path_buf() } else { base.join(p) }]
         };
         candidates.iter().find(|p| p.is_file()).cloned().ok_or_else(|| {
             let tried: Vec<String> = candidates.iter().map(|p| p.display().to_string()).collect();

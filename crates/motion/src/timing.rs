@@ -1,0 +1,570 @@
+//! Motion timing: the path-speed profile at the programmed speed under TCP acceleration and
+//! joint speed and acceleration limits, and its sampling at the controller period.
+//!
+//! Method (the standard forward-backward pass of time-optimal path parametrisation, on `x = ṡ²`):
+//! 1. Grid the path (uniform steps between stops) and solve IK at every node in one arm
+//!    configuration, each node nearest the previous one; derive `q'(s)`, `q''(s)` by central
+//!    differences within each stop-to-stop stretch.
+//! 2. Limit curve: `ṡ <= v_programmed`, `ṡ <= qd_max_i / |q'_i|` (slow-down policy), and the largest
+//!    `ṡ` at which some `s̈` meets every acceleration limit `|q'_i s̈ + q''_i ṡ²| <= qdd_max_i`,
+//!    `|s̈| <= a_tcp`.
+//! 3. Forward pass from each stop with the largest feasible `s̈`, backward pass from the next stop
+//!    with the largest feasible deceleration; the profile is the minimum.
+//! 4. Time follows from constant `s̈` per grid step; samples at `k·dt` (plus the exact end) get
+//!    `s, ṡ, s̈`, IK, and joint velocities and accelerations by central differences in time.
+//!
+//! TCP jerk is not limited: ramps are acceleration-limited (trapezoidal in time).
+
+use crate::geometry::GeometricPath;
+use ps_dynamics::central_differences;
+use ps_kinematics::{ArmIk, Config, IkFailure};
+use ps_model::Pose;
+
+/// What to do when the programmed speed would drive a joint past its speed limit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SpeedPolicy {
+    /// The controller slows the TCP locally; the cycle time grows.
+    SlowDown,
+    /// The placement is infeasible (the published filter's rule).
+    Reject,
+}
+
+impl std::str::FromStr for SpeedPolicy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "slow-down" => Ok(SpeedPolicy::SlowDown),
+            "reject" => Ok(SpeedPolicy::Reject),
+            _ => Err(format!("unknown policy '{s}': use slow-down or reject")),
+        }
+    }
+}
+
+/// Joint limits that timing respects (rad/s, rad/s²).
+#[derive(Clone, Debug)]
+pub struct JointLimits {
+    pub speed: Vec<f64>,
+    pub acceleration: Vec<f64>,
+}
+
+impl JointLimits {
+    /// Speeds from the URDF; accelerations from the drives file, else `DEFAULT_ACCELERATION_TIME`
+    /// (full speed reached in 0.25 s).
+    pub fn new(robot: &ps_model::Robot, drives: Option<&ps_model::Drives>) -> JointLimits {
+        let speed: Vec<f64> = robot.joints.iter().map(|j| j.speed_limit).collect();
+        let acceleration = match drives {
+            Some(d) => d.axis.iter().map(|a| a.acceleration_limit_rad_s2).collect(),
+            None => speed.iter().map(|v| v / DEFAULT_ACCELERATION_TIME).collect(),
+        };
+        JointLimits { speed, acceleration }
+    }
+}
+
+/// Without drive data, a joint reaches its full speed in this time (s).
+pub const DEFAULT_ACCELERATION_TIME: f64 = 0.25;
+
+/// Settings of motion timing.
+#[derive(Clone, Debug)]
+pub struct MotionOptions {
+    /// Controller sampling period (s).
+    pub dt: f64,
+    /// Largest path step of the timing grid (m).
+    pub path_step_m: f64,
+    /// TCP acceleration limit along the path (m/s²).
+    pub tcp_acceleration_m_s2: f64,
+    pub policy: SpeedPolicy,
+    pub config: Config,
+    /// Timing plans against this fraction of the joint limits, so that the sampled trajectory
+    /// (differentiated numerically) stays within the full limits.
+    pub limit_margin: f64,
+    /// A joint step larger than this between neighbouring grid nodes is a configuration jump (rad).
+    pub max_joint_step_rad: f64,
+}
+
+impl Default for MotionOptions {
+    fn default() -> Self {
+        MotionOptions {
+            dt: 0.004,
+            path_step_m: 0.002,
+            tcp_acceleration_m_s2: 5.0,
+            policy: SpeedPolicy::SlowDown,
+            config: Config::DEFAULT,
+            limit_margin: 0.98,
+            max_joint_step_rad: 0.25,
+        }
+    }
+}
+
+/// Why a placement's path cannot be executed. `point` is a grid node or a sample index as said.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PathFailure {
+    /// No IK solution in the configuration at a path point (TCP position in the base frame).
+    Unreachable { point: usize, s: f64, position: [f64; 3] },
+    /// Axis `axis` (0-based) would leave its range.
+    JointLimit {
+        point: usize,
+        s: f64,
+        axis: usize,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+    /// Axis `axis` would exceed its speed limit at the programmed speed (reject policy).
+    JointSpeed {
+        point: usize,
+        s: f64,
+        axis: usize,
+        value: f64,
+        limit: f64,
+    },
+    /// Between two neighbouring path points an axis moves more than the threshold (a flip
+    /// through a singularity).
+    ConfigurationJump {
+        point: usize,
+        s: f64,
+        axis: usize,
+        step: f64,
+    },
+    /// The path crosses a singularity: the TCP would have to stop there.
+    Singularity { point: usize, s: f64, kind: String },
+}
+
+impl PathFailure {
+    /// Reason code of the check and scan outputs.
+    pub fn code(&self) -> &'static str {
+        match self {
+            PathFailure::Unreachable { .. } => "unreachable",
+            PathFailure::JointLimit { .. } => "joint_limit",
+            PathFailure::JointSpeed { .. } => "joint_speed",
+            PathFailure::ConfigurationJump { .. } => "configuration_jump",
+            PathFailure::Singularity { .. } => "singularity",
+        }
+    }
+
+    /// Human-readable detail: axis, value, limit, path position.
+    pub fn detail(&self) -> String {
+        match self {
+            PathFailure::Unreachable { point, s, position } => {
+                format!(
+                    "path point {point} (s = {s:.4} m) at ({:.4}, {:.4}, {:.4}) m",
+                    position[0], position[1], position[2]
+                )
+            }
+            PathFailure::JointLimit {
+                point,
+                s,
+                axis,
+                value,
+                lower,
+                upper,
+            } => format!(
+                "axis {} = {:.2} deg outside [{:.2}, {:.2}] deg at path point {point} (s = {s:.4} m)",
+                axis + 1,
+                value.to_degrees(),
+                lower.to_degrees(),
+                upper.to_degrees()
+            ),
+            PathFailure::JointSpeed {
+                point,
+                s,
+                axis,
+                value,
+                limit,
+            } => format!(
+                "axis {} speed {:.2} deg/s above limit {:.2} deg/s at sample {point} (s = {s:.4} m)",
+                axis + 1,
+                value.to_degrees(),
+                limit.to_degrees()
+            ),
+            PathFailure::ConfigurationJump { point, s, axis, step } => {
+                format!(
+                    "axis {} jumps {:.2} deg at path point {point} (s = {s:.4} m)",
+                    axis + 1,
+                    step.to_degrees()
+                )
+            }
+            PathFailure::Singularity { point, s, kind } => {
+                format!("{kind} singularity at path point {point} (s = {s:.4} m)")
+            }
+        }
+    }
+}
+
+/// Per-thread buffers of motion planning, reused from placement to placement (no allocation
+/// once warm).
+#[derive(Clone, Debug, Default)]
+pub struct MotionWorkspace {
+    dof: usize,
+    // Timing grid
+    pub grid_s: Vec<f64>,
+    pub grid_q: Vec<f64>,
+    grid_dq: Vec<f64>,
+    grid_ddq: Vec<f64>,
+    grid_x: Vec<f64>,
+    grid_xlim: Vec<f64>,
+    grid_t: Vec<f64>,
+    /// First and last grid node of every stop-to-stop stretch (the TCP stops at both).
+    grid_stops: Vec<(usize, usize)>,
+    // Samples at the controller period
+    pub t: Vec<f64>,
+    pub s: Vec<f64>,
+    /// Path speed ṡ (m/s) = TCP speed.
+    pub sd: Vec<f64>,
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+impl MotionWorkspace {
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+    pub fn samples(&self) -> usize {
+        self.t.len()
+    }
+    pub fn sample(&self, k: usize) -> (&[f64], &[f64], &[f64]) {
+        let r = k * self.dof..(k + 1) * self.dof;
+        (&self.q[r.clone()], &self.qd[r.clone()], &self.qdd[r])
+    }
+    /// Cycle time (s).
+    pub fn cycle_time(&self) -> f64 {
+        self.t.last().copied().unwrap_or(0.0)
+    }
+}
+
+/// A path with everything needed to time it on one robot: immutable, shared by threads.
+#[derive(Clone, Debug)]
+pub struct MotionPlanner<'a> {
+    pub path: &'a GeometricPath,
+    pub ik: &'a ArmIk,
+    pub limits: &'a JointLimits,
+    /// Inverse of the TCP in the flange frame.
+    pub flange_in_tcp: Pose,
+    pub options: MotionOptions,
+}
+
+impl<'a> MotionPlanner<'a> {
+    pub fn new(
+        path: &'a GeometricPath,
+        ik: &'a ArmIk,
+        limits: &'a JointLimits,
+        tcp_in_flange: &Pose,
+        options: MotionOptions,
+    ) -> Self {
+        MotionPlanner {
+            path,
+            ik,
+            limits,
+            flange_in_tcp: tcp_in_flange.inverse(),
+            options,
+        }
+    }
+
+    /// The flange pose in the base frame that puts the TCP at path position `s`.
+    #[inline]
+    pub fn flange_target(&self, wobj_in_base: &Pose, s: f64) -> Pose {
+        wobj_in_base.compose(&self.path.pose_at(s)).compose(&self.flange_in_tcp)
+    }
+
+    /// Solves IK at `s` near `seed` in the configured arm configuration (`tracking`: see
+    /// [`ArmIk::solve_near`]).
+    #[inline]
+    fn solve(
+        &self,
+        wobj_in_base: &Pose,
+        s: f64,
+        point: usize,
+        seed: &[f64],
+        tracking: bool,
+        q: &mut [f64],
+    ) -> Result<ps_kinematics::Singularity, PathFailure> {
+        let target = self.flange_target(wobj_in_base, s);
+        self.ik
+            .solve_near(&target, self.options.config, seed, tracking, q)
+            .map_err(|e| match e {
+                IkFailure::Unreachable => {
+                    let tcp = wobj_in_base.compose(&self.path.pose_at(s)).translation;
+                    PathFailure::Unreachable {
+                        point,
+                        s,
+                        position: [tcp.x, tcp.y, tcp.z],
+                    }
+                }
+                IkFailure::JointLimit { axis, value } => {
+                    let (lower, upper) = match self.ik {
+                        ArmIk::Opw(o) => (o.lower[axis], o.upper[axis]),
+                        ArmIk::Numerical { lower, upper, .. } => (lower[axis], upper[axis]),
+                    };
+                    PathFailure::JointLimit {
+                        point,
+                        s,
+                        axis,
+                        value,
+                        lower,
+                        upper,
+                    }
+                }
+            })
+    }
+
+    /// Quick check: IK at `points` positions spread evenly along the path (no timing). `seed` and
+    /// `q` are scratch of length dof.
+    pub fn quick_check(
+        &self,
+        wobj_in_base: &Pose,
+        points: usize,
+        seed: &mut [f64],
+        q: &mut [f64],
+    ) -> Result<(), PathFailure> {
+        seed.iter_mut().for_each(|v| *v = 0.0);
+        let n = points.max(2);
+        for k in 0..n {
+            let s = self.path.length * k as f64 / (n - 1) as f64;
+            self.solve(wobj_in_base, s, k, seed, k > 0, q)?;
+            seed.copy_from_slice(q);
+        }
+        Ok(())
+    }
+
+    /// Times the path at the work-object pose and samples it into `ws`.
+    pub fn plan(&self, wobj_in_base: &Pose, ws: &mut MotionWorkspace) -> Result<(), PathFailure> {
+        let dof = self.limits.speed.len();
+        ws.dof = dof;
+        self.build_grid(wobj_in_base, ws)?;
+        self.profile(ws)?;
+        self.sample(wobj_in_base, ws)
+    }
+
+    fn build_grid(&self, wobj_in_base: &Pose, ws: &mut MotionWorkspace) -> Result<(), PathFailure> {
+        let dof = ws.dof;
+        let o = &self.options;
+        ws.grid_s.clear();
+        ws.grid_stops.clear();
+        let stops = &self.path.stops;
+        for w in 0..stops.len() - 1 {
+            let (a, b) = (stops[w], stops[w + 1]);
+            let steps = ((b - a) / o.path_step_m).ceil().max(2.0) as usize;
+            // Each stretch has its own first node, so a stop appears twice (end of one stretch,
+            // start of the next) and each side keeps its own path derivatives.
+            let first = ws.grid_s.len();
+            for k in 0..=steps {
+                ws.grid_s.push(a + (b - a) * k as f64 / steps as f64);
+            }
+            ws.grid_stops.push((first, ws.grid_s.len() - 1));
+        }
+        let m = ws.grid_s.len();
+        ws.grid_q.resize(m * dof, 0.0);
+        ws.tmp.clear();
+        ws.tmp.resize(2 * dof, 0.0);
+        let (seed, q) = ws.tmp.split_at_mut(dof);
+        for j in 0..m {
+            if j > 0 {
+                seed.copy_from_slice(&ws.grid_q[(j - 1) * dof..j * dof]);
+            }
+            let sing = self.solve(wobj_in_base, ws.grid_s[j], j, seed, j > 0, q)?;
+            if sing.wrist || sing.shoulder {
+                return Err(PathFailure::Singularity {
+                    point: j,
+                    s: ws.grid_s[j],
+                    kind: sing.describe(),
+                });
+            }
+            if j > 0 {
+                for i in 0..dof {
+                    let step = (q[i] - seed[i]).abs();
+                    if step > o.max_joint_step_rad {
+                        return Err(PathFailure::ConfigurationJump {
+                            point: j,
+                            s: ws.grid_s[j],
+                            axis: i,
+                            step,
+                        });
+                    }
+                }
+            }
+            ws.grid_q[j * dof..(j + 1) * dof].copy_from_slice(q);
+        }
+        // Path derivatives within each stop-to-stop stretch (the path may kink at stops).
+        ws.grid_dq.resize(m * dof, 0.0);
+        ws.grid_ddq.resize(m * dof, 0.0);
+        for &(a, last) in &ws.grid_stops {
+            let b = last + 1;
+            central_differences(
+                &ws.grid_s[a..b],
+                &ws.grid_q[a * dof..b * dof],
+                dof,
+                &mut ws.grid_dq[a * dof..b * dof],
+                &mut ws.grid_ddq[a * dof..b * dof],
+            );
+        }
+        Ok(())
+    }
+
+    /// Feasible path acceleration interval at node `j` and `x = ṡ²`; `lo > hi` when none.
+    #[inline]
+    fn accel_bounds(&self, ws: &MotionWorkspace, j: usize, x: f64) -> (f64, f64) {
+        let dof = ws.dof;
+        let margin = self.options.limit_margin;
+        let mut lo = -self.options.tcp_acceleration_m_s2;
+        let mut hi = self.options.tcp_acceleration_m_s2;
+        for i in 0..dof {
+            let a = ws.grid_dq[j * dof + i];
+            let b = ws.grid_ddq[j * dof + i] * x;
+            let amax = self.limits.acceleration[i] * margin;
+            if a.abs() < 1e-12 {
+                if b.abs() > amax {
+                    return (1.0, -1.0);
+                }
+                continue;
+            }
+            let (l, u) = ((-amax - b) / a, (amax - b) / a);
+            let (l, u) = if a > 0.0 { (l, u) } else { (u, l) };
+            lo = lo.max(l);
+            hi = hi.min(u);
+        }
+        (lo, hi)
+    }
+
+    fn profile(&self, ws: &mut MotionWorkspace) -> Result<(), PathFailure> {
+        let dof = ws.dof;
+        let m = ws.grid_s.len();
+        let margin = self.options.limit_margin;
+        ws.grid_xlim.resize(m, 0.0);
+        for j in 0..m {
+            let v = self.path.speed_limit_at(ws.grid_s[j]);
+            let mut x = v * v;
+            if self.options.policy == SpeedPolicy::SlowDown {
+                for i in 0..dof {
+                    let d = ws.grid_dq[j * dof + i].abs();
+                    if d > 1e-12 {
+                        let vj = self.limits.speed[i] * margin / d;
+                        x = x.min(vj * vj);
+                    }
+                }
+            }
+            if !x.is_finite() {
+                // vmax with no joint moving along the path: bounded by acceleration below.
+                x = 1e6;
+            }
+            let (lo, hi) = self.accel_bounds(ws, j, x);
+            if lo > hi {
+                // Largest x with a feasible acceleration (x = 0 always is).
+                let (mut a, mut b) = (0.0, x);
+                for _ in 0..40 {
+                    let mid = 0.5 * (a + b);
+                    let (l, h) = self.accel_bounds(ws, j, mid);
+                    if l <= h {
+                        a = mid;
+                    } else {
+                        b = mid;
+                    }
+                }
+                x = a;
+            }
+            ws.grid_xlim[j] = x;
+        }
+        for &(a, b) in &ws.grid_stops {
+            ws.grid_xlim[a] = 0.0;
+            ws.grid_xlim[b] = 0.0;
+        }
+        ws.grid_x.clear();
+        ws.grid_x.extend_from_slice(&ws.grid_xlim);
+        // Forward pass.
+        for j in 0..m - 1 {
+            let ds = ws.grid_s[j + 1] - ws.grid_s[j];
+            let (_, hi) = self.accel_bounds(ws, j, ws.grid_x[j]);
+            let reach = (ws.grid_x[j] + 2.0 * ds * hi.max(0.0)).max(0.0);
+            ws.grid_x[j + 1] = ws.grid_x[j + 1].min(reach);
+        }
+        // Backward pass.
+        for j in (0..m - 1).rev() {
+            let ds = ws.grid_s[j + 1] - ws.grid_s[j];
+            let (lo, _) = self.accel_bounds(ws, j + 1, ws.grid_x[j + 1]);
+            let reach = (ws.grid_x[j + 1] - 2.0 * ds * lo.min(0.0)).max(0.0);
+            ws.grid_x[j] = ws.grid_x[j].min(reach);
+        }
+        // Time at the nodes.
+        ws.grid_t.clear();
+        ws.grid_t.push(0.0);
+        for j in 0..m - 1 {
+            let ds = ws.grid_s[j + 1] - ws.grid_s[j];
+            if ds == 0.0 {
+                // The duplicated node of a stop.
+                ws.grid_t.push(ws.grid_t[j]);
+                continue;
+            }
+            let v = ws.grid_x[j].sqrt() + ws.grid_x[j + 1].sqrt();
+            if v < 1e-9 {
+                return Err(PathFailure::Singularity {
+                    point: j,
+                    s: ws.grid_s[j],
+                    kind: "path speed drops to zero (joint limits)".into(),
+                });
+            }
+            let t = ws.grid_t[j] + 2.0 * ds / v;
+            ws.grid_t.push(t);
+        }
+        Ok(())
+    }
+
+    fn sample(&self, wobj_in_base: &Pose, ws: &mut MotionWorkspace) -> Result<(), PathFailure> {
+        let dof = ws.dof;
+        let dt = self.options.dt;
+        let total = *ws.grid_t.last().unwrap();
+        let n = (total / dt).floor() as usize;
+        // Drop a last regular sample closer than dt/100 to the end: the exact end follows.
+        let n_regular = if total - n as f64 * dt < 0.01 * dt { n } else { n + 1 };
+        ws.t.clear();
+        ws.s.clear();
+        ws.sd.clear();
+        ws.q.clear();
+        let mut j = 0;
+        ws.tmp.resize(2 * dof, 0.0);
+        for k in 0..=n_regular {
+            let t = if k < n_regular { k as f64 * dt } else { total };
+            while j + 2 < ws.grid_t.len() && ws.grid_t[j + 1] <= t {
+                j += 1;
+            }
+            let (s0, s1) = (ws.grid_s[j], ws.grid_s[j + 1]);
+            let (v0, v1) = (ws.grid_x[j].sqrt(), ws.grid_x[j + 1].sqrt());
+            let h = ws.grid_t[j + 1] - ws.grid_t[j];
+            let a = if h > 0.0 { (v1 - v0) / h } else { 0.0 };
+            let tau = (t - ws.grid_t[j]).clamp(0.0, h);
+            let s = (s0 + v0 * tau + 0.5 * a * tau * tau).clamp(s0, s1);
+            ws.t.push(t);
+            ws.s.push(s);
+            ws.sd.push((v0 + a * tau).max(0.0));
+            // Seed: the previous sample (the first from the grid's first node).
+            let (seed, q) = ws.tmp.split_at_mut(dof);
+            if k == 0 {
+                seed.copy_from_slice(&ws.grid_q[..dof]);
+            } else {
+                seed.copy_from_slice(&ws.q[(k - 1) * dof..k * dof]);
+            }
+            self.solve(wobj_in_base, s, k, seed, true, q)?;
+            ws.q.extend_from_slice(q);
+        }
+        let m = ws.t.len();
+        ws.qd.resize(m * dof, 0.0);
+        ws.qdd.resize(m * dof, 0.0);
+        central_differences(&ws.t, &ws.q, dof, &mut ws.qd, &mut ws.qdd);
+        if self.options.policy == SpeedPolicy::Reject {
+            for k in 0..m {
+                for i in 0..dof {
+                    let v = ws.qd[k * dof + i].abs();
+                    if v > self.limits.speed[i] {
+                        return Err(PathFailure::JointSpeed {
+                            point: k,
+                            s: ws.s[k],
+                            axis: i,
+                            value: v,
+                            limit: self.limits.speed[i],
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
