@@ -86,8 +86,8 @@ LINKS = [
     ("link_1", 70.0, [cyl(0.19, 0.26, (0.0, 0.0, 0.35)), box((0.30, 0.30, 0.22), (0.10, 0.0, 0.4865))]),
     ("link_2", 28.0, [box((0.16, 0.20, 0.62), (0.0, 0.0, 0.2375))]),
     ("link_3", 36.0, [box((0.47, 0.22, 0.22), (0.065, 0.0, 0.01))]),
-    ("link_4", 15.0, [cyl(0.06, 0.25, (0.125, 0.0, 0.0), (0.0, math.pi / 2, 0.0))]),
-    ("link_5", 4.5, [mesh("meshes/link_5_collision.stl", (0.005, 0.0, 0.0), (0.11, 0.13, 0.12))]),
+    ("link_4", 15.0, [cyl(0.06, 0.20, (0.10, 0.0, 0.0), (0.0, math.pi / 2, 0.0))]),
+    ("link_5", 4.5, [mesh("meshes/link_5_collision.stl", (-0.005, 0.0, 0.0), (0.11, 0.12, 0.11))]),
     ("link_6", 0.6, [cyl(0.04, 0.02, (-0.01, 0.0, 0.0), (0.0, math.pi / 2, 0.0))]),
 ]
 
@@ -103,17 +103,18 @@ JOINTS = [
 
 
 def wrist_mesh_triangles():
-    """Convex octagonal prism about the wrist's y axis (axis 5), 0.12 m across, 0.13 m wide."""
-    r, half_w, n = 0.06, 0.065, 8
-    ring = [(r * math.cos(2 * math.pi * (k + 0.5) / n), r * math.sin(2 * math.pi * (k + 0.5) / n)) for k in range(n)]
+    """Convex octagonal prism about the wrist's y axis (axis 5), 0.11 m across, 0.12 m wide,
+    whose URDF origin puts it 5 mm behind axis 5, 15 mm clear of the flange face (x = 0.065)."""
+    r, half_w, n, dx = 0.055, 0.06, 8, 0.0  # placed 5 mm behind axis 5 by the URDF <origin>
+    ring = [(dx + r * math.cos(2 * math.pi * (k + 0.5) / n), r * math.sin(2 * math.pi * (k + 0.5) / n)) for k in range(n)]
     tris = []
     for k in range(n):
         (x0, z0), (x1, z1) = ring[k], ring[(k + 1) % n]
         a, b = (x0, -half_w, z0), (x1, -half_w, z1)
         c, d = (x1, half_w, z1), (x0, half_w, z0)
         tris += [(a, b, c), (a, c, d)]
-        tris.append(((0, -half_w, 0), b, a))
-        tris.append(((0, half_w, 0), d, c))
+        tris.append(((dx, -half_w, 0), b, a))
+        tris.append(((dx, half_w, 0), d, c))
     return tris
 
 

@@ -33,9 +33,11 @@ enum Command {
     Energy(cmd::energy::EnergyArgs),
     /// Time series of one placement: TCP, joints, torques, motor power and energy along the path.
     Trace(cmd::trace::TraceArgs),
+    /// Regenerate the allowed-collision pairs of a robot by sampling random configurations.
+    CollisionPairs(cmd::collision_pairs::CollisionPairsArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "trace", "help"];
+const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "trace", "collision-pairs", "help"];
 
 fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
@@ -51,6 +53,7 @@ fn main() {
         Command::Ik(a) => cmd::ik::run(a),
         Command::Energy(a) => cmd::energy::run(a),
         Command::Trace(a) => cmd::trace::run(a),
+        Command::CollisionPairs(a) => cmd::collision_pairs::run(a),
     };
     if let Err(CliError { message, code }) = result {
         eprintln!("error: {message}");

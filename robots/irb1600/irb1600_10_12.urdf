@@ -52,23 +52,23 @@
   </link>
   <link name="link_4">
     <inertial>
-      <origin xyz="0.125 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="0.1 0.0 0.0" rpy="0 0 0"/>
       <mass value="15.0"/>
-      <inertia ixx="0.027" ixy="0" ixz="0" iyy="0.091625" iyz="0" izz="0.091625"/>
+      <inertia ixx="0.027" ixy="0" ixz="0" iyy="0.0635" iyz="0" izz="0.0635"/>
     </inertial>
     <collision>
-      <origin xyz="0.125 0.0 0.0" rpy="0.0 1.570796326795 0.0"/>
-      <geometry><cylinder radius="0.06" length="0.25"/></geometry>
+      <origin xyz="0.1 0.0 0.0" rpy="0.0 1.570796326795 0.0"/>
+      <geometry><cylinder radius="0.06" length="0.2"/></geometry>
     </collision>
   </link>
   <link name="link_5">
     <inertial>
-      <origin xyz="0.005 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="-0.005 0.0 0.0" rpy="0 0 0"/>
       <mass value="4.5"/>
-      <inertia ixx="0.0117375" ixy="0" ixz="0" iyy="0.0099375" iyz="0" izz="0.010875"/>
+      <inertia ixx="0.0099375" ixy="0" ixz="0" iyy="0.009075" iyz="0" izz="0.0099375"/>
     </inertial>
     <collision>
-      <origin xyz="0.005 0.0 0.0" rpy="0 0 0"/>
+      <origin xyz="-0.005 0.0 0.0" rpy="0 0 0"/>
       <geometry><mesh filename="meshes/link_5_collision.stl"/></geometry>
     </collision>
   </link>

@@ -1,0 +1,507 @@
+//! The collision model of a robot with its tool in a cell, and the two-stage check of one joint
+//! configuration: OBB pairs first (inflated by the clearance, so the stage is conservative), the
+//! detailed parry3d test only for overlapping OBB pairs.
+//!
+//! Frames: robot bodies move with the FK body frames; the tool is fixed to the last body through
+//! the flange; the floor and the cell's obstacles are in the robot base frame.
+
+use crate::cell::Cell;
+use crate::obb::{self, Obb};
+use crate::shape::{build, to_parry, PlacedShape};
+use parry3d_f64::math::Vector as PVec;
+use ps_model::{InputError, Pose, Robot, Tool};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// One rigid body that can collide.
+#[derive(Clone, Debug)]
+pub struct CollisionBody {
+    pub name: String,
+    /// Index of the FK body frame it moves with (0 = base).
+    pub frame: usize,
+    pub shapes: Vec<PlacedShape>,
+    pub obb: Obb,
+    /// True for the tool (it collides with every link except the flange link).
+    pub is_tool: bool,
+}
+
+/// A fixed obstacle of the cell (base frame).
+#[derive(Clone, Debug)]
+pub struct Obstacle {
+    pub name: String,
+    pub shapes: Vec<PlacedShape>,
+    pub obb: Obb,
+}
+
+/// A pair of robot bodies that is never checked, and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DisabledPair {
+    pub a: String,
+    pub b: String,
+    /// `adjacent`, `never` (never in contact over the sampled configurations) or `always`.
+    pub reason: String,
+}
+
+/// What collides.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Contact {
+    /// Two robot bodies (indices into [`CollisionModel::bodies`]).
+    SelfPair(usize, usize),
+    /// A robot body and the floor.
+    Floor(usize),
+    /// A robot body and an obstacle (index into [`CollisionModel::obstacles`]).
+    Obstacle(usize, usize),
+}
+
+/// The immutable collision model, shared by threads.
+#[derive(Clone, Debug)]
+pub struct CollisionModel {
+    pub bodies: Vec<CollisionBody>,
+    /// Self-collision pairs that are checked, in a fixed order.
+    pub pairs: Vec<(usize, usize)>,
+    pub disabled: Vec<DisabledPair>,
+    pub obstacles: Vec<Obstacle>,
+    /// Floor height in the base frame, if the cell has a floor.
+    pub floor_z: Option<f64>,
+    /// Safety margin (m): bodies closer than this collide.
+    pub clearance: f64,
+    dof: usize,
+}
+
+/// Counters of the two stages.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct CollisionStats {
+    pub configurations: u64,
+    /// Configurations decided by the OBB stage alone (no detailed test run).
+    pub resolved_by_obb: u64,
+    pub obb_tests: u64,
+    pub detailed_tests: u64,
+}
+
+/// Per-thread scratch of [`CollisionModel::check`].
+#[derive(Clone, Debug)]
+pub struct CollisionData {
+    pub body_in_base: Vec<Pose>,
+    pub stats: CollisionStats,
+}
+
+impl CollisionModel {
+    /// Builds the model of `robot` (+ `tool`) in `cell`, with the allowed-collision pairs `disabled`
+    /// (adjacent pairs are always added).
+    pub fn new(
+        robot: &Robot,
+        tool: Option<&Tool>,
+        cell: &Cell,
+        disabled: &[DisabledPair],
+        clearance: f64,
+    ) -> Result<CollisionModel, InputError> {
+        let mut bodies = Vec::new();
+        for (k, b) in robot.bodies.iter().enumerate() {
+            let shapes = b
+                .collision
+                .iter()
+                .map(|c| build(c, &format!("link '{}' <collision>", b.name())))
+                .collect::<Result<Vec<_>, _>>()?;
+            if let Some(obb) = obb::fit(&shapes) {
+                bodies.push(CollisionBody {
+                    name: b.name().to_string(),
+                    frame: k,
+                    shapes,
+                    obb,
+                    is_tool: false,
+                });
+            }
+        }
+        if let Some(t) = tool {
+            let n = robot.dof();
+            let shapes = t
+                .collision
+                .iter()
+                .map(|c| {
+                    let mut c = c.clone();
+                    c.shape_in_body = robot.tip_in_last_body.compose(&c.shape_in_body);
+                    build(&c, &format!("tool '{}' collision", t.name))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            if let Some(obb) = obb::fit(&shapes) {
+                bodies.push(CollisionBody {
+                    name: "tool".into(),
+                    frame: n,
+                    shapes,
+                    obb,
+                    is_tool: true,
+                });
+            }
+        }
+        let mut all_disabled: Vec<DisabledPair> = Vec::new();
+        for k in 1..robot.bodies.len() {
+            all_disabled.push(DisabledPair {
+                a: robot.bodies[k - 1].name().into(),
+                b: robot.bodies[k].name().into(),
+                reason: "adjacent".into(),
+            });
+        }
+        for d in disabled {
+            if !all_disabled.iter().any(|x| same_pair(x, &d.a, &d.b)) {
+                all_disabled.push(d.clone());
+            }
+        }
+        let mut pairs = Vec::new();
+        for i in 0..bodies.len() {
+            for j in i + 1..bodies.len() {
+                let (a, b) = (&bodies[i], &bodies[j]);
+                let skip = if a.is_tool || b.is_tool {
+                    // The tool is fixed to the flange link; it may touch every other link.
+                    let other = if a.is_tool { b } else { a };
+                    other.frame == robot.dof()
+                } else {
+                    a.frame == b.frame || all_disabled.iter().any(|d| same_pair(d, &a.name, &b.name))
+                };
+                if !skip {
+                    pairs.push((i, j));
+                }
+            }
+        }
+        let obstacles = cell
+            .obstacles
+            .iter()
+            .map(|o| {
+                let shapes = vec![build(&o.spec, &format!("obstacle '{}'", o.name))?];
+                let obb = obb::fit(&shapes).expect("one shape");
+                Ok(Obstacle {
+                    name: o.name.clone(),
+                    shapes,
+                    obb,
+                })
+            })
+            .collect::<Result<Vec<_>, InputError>>()?;
+        Ok(CollisionModel {
+            bodies,
+            pairs,
+            disabled: all_disabled,
+            obstacles,
+            floor_z: cell.floor_z,
+            clearance,
+            dof: robot.dof(),
+        })
+    }
+
+    pub fn new_data(&self) -> CollisionData {
+        CollisionData {
+            body_in_base: vec![Pose::IDENTITY; self.dof + 1],
+            stats: CollisionStats::default(),
+        }
+    }
+
+    /// Name of what a contact involves, e.g. `link_5 x floor`.
+    pub fn describe(&self, c: &Contact) -> String {
+        match c {
+            Contact::SelfPair(a, b) => format!("{} x {}", self.bodies[*a].name, self.bodies[*b].name),
+            Contact::Floor(a) => format!("{} x floor", self.bodies[*a].name),
+            Contact::Obstacle(a, o) => format!("{} x {}", self.bodies[*a].name, self.obstacles[*o].name),
+        }
+    }
+
+    #[inline]
+    fn obb_in_base(&self, data: &CollisionData, i: usize) -> Pose {
+        let b = &self.bodies[i];
+        data.body_in_base[b.frame].compose(&b.obb.box_in_body)
+    }
+
+    /// The first contact at joint values `q` (fixed order: floor, obstacles, self pairs), or None.
+    /// `chain` is the robot's FK.
+    pub fn check(&self, chain: &ps_kinematics::Chain, q: &[f64], data: &mut CollisionData) -> Option<Contact> {
+        chain.body_poses(q, &mut data.body_in_base);
+        self.check_posed(data)
+    }
+
+    /// As [`check`](Self::check) with `data.body_in_base` already set.
+    pub fn check_posed(&self, data: &mut CollisionData) -> Option<Contact> {
+        data.stats.configurations += 1;
+        let detailed_before = data.stats.detailed_tests;
+        let found = self.first_contact(data, false);
+        if data.stats.detailed_tests == detailed_before {
+            data.stats.resolved_by_obb += 1;
+        }
+        found
+    }
+
+    /// The detailed stage alone on every pair (no OBB filter): the reference for tests.
+    pub fn check_detailed_only(
+        &self,
+        chain: &ps_kinematics::Chain,
+        q: &[f64],
+        data: &mut CollisionData,
+    ) -> Option<Contact> {
+        chain.body_poses(q, &mut data.body_in_base);
+        self.first_contact(data, true)
+    }
+
+    fn first_contact(&self, data: &mut CollisionData, skip_obb: bool) -> Option<Contact> {
+        let c = self.clearance;
+        if let Some(floor) = self.floor_z {
+            for (i, b) in self.bodies.iter().enumerate() {
+                if b.frame == 0 {
+                    continue; // the base stands on the floor
+                }
+                data.stats.obb_tests += 1;
+                if !skip_obb && b.obb.min_z(&self.obb_in_base(data, i)) >= floor + c {
+                    continue;
+                }
+                data.stats.detailed_tests += 1;
+                if self.lowest_point(data, i) < floor + c {
+                    return Some(Contact::Floor(i));
+                }
+            }
+        }
+        for (o, obstacle) in self.obstacles.iter().enumerate() {
+            for (i, b) in self.bodies.iter().enumerate() {
+                data.stats.obb_tests += 1;
+                if !skip_obb
+                    && !obb::overlap(
+                        &b.obb,
+                        &self.obb_in_base(data, i),
+                        &obstacle.obb,
+                        &obstacle.obb.box_in_body,
+                        0.5 * c,
+                    )
+                {
+                    continue;
+                }
+                data.stats.detailed_tests += 1;
+                if shapes_collide(
+                    &b.shapes,
+                    &data.body_in_base[b.frame],
+                    &obstacle.shapes,
+                    &Pose::IDENTITY,
+                    c,
+                ) {
+                    return Some(Contact::Obstacle(i, o));
+                }
+            }
+        }
+        for &(i, j) in &self.pairs {
+            let (a, b) = (&self.bodies[i], &self.bodies[j]);
+            data.stats.obb_tests += 1;
+            if !skip_obb
+                && !obb::overlap(
+                    &a.obb,
+                    &self.obb_in_base(data, i),
+                    &b.obb,
+                    &self.obb_in_base(data, j),
+                    0.5 * c,
+                )
+            {
+                continue;
+            }
+            data.stats.detailed_tests += 1;
+            if shapes_collide(
+                &a.shapes,
+                &data.body_in_base[a.frame],
+                &b.shapes,
+                &data.body_in_base[b.frame],
+                c,
+            ) {
+                return Some(Contact::SelfPair(i, j));
+            }
+        }
+        None
+    }
+
+    /// Coarse stage for robot bodies `i` and `j` (poses in `data`): do their inflated OBBs overlap?
+    pub fn obb_pair_overlaps(&self, data: &CollisionData, i: usize, j: usize) -> bool {
+        let (a, b) = (&self.bodies[i], &self.bodies[j]);
+        obb::overlap(
+            &a.obb,
+            &self.obb_in_base(data, i),
+            &b.obb,
+            &self.obb_in_base(data, j),
+            0.5 * self.clearance,
+        )
+    }
+
+    /// Coarse stage against the floor at `floor_z`: can body `i` be closer than the clearance?
+    pub fn obb_reaches_floor(&self, data: &CollisionData, i: usize, floor_z: f64) -> bool {
+        self.bodies[i].obb.min_z(&self.obb_in_base(data, i)) < floor_z + self.clearance
+    }
+
+    /// Detailed stage against the floor: the lowest point of body `i`'s shapes (base frame z).
+    pub fn lowest_point(&self, data: &CollisionData, i: usize) -> f64 {
+        let b = &self.bodies[i];
+        let body = data.body_in_base[b.frame];
+        b.shapes
+            .iter()
+            .map(|s| {
+                let pose = to_parry(&body.compose(&s.shape_in_body));
+                s.shape
+                    .as_support_map()
+                    .expect("convex")
+                    .support_point(&pose, PVec::new(0.0, 0.0, -1.0))
+                    .z
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Index of the body named `name`.
+    pub fn body_index(&self, name: &str) -> Option<usize> {
+        self.bodies.iter().position(|b| b.name == name)
+    }
+
+    /// Whether robot bodies `i` and `j` are in contact (detailed test), for allowed-pair sampling.
+    pub fn pair_in_contact(&self, data: &CollisionData, i: usize, j: usize) -> bool {
+        let (a, b) = (&self.bodies[i], &self.bodies[j]);
+        shapes_collide(
+            &a.shapes,
+            &data.body_in_base[a.frame],
+            &b.shapes,
+            &data.body_in_base[b.frame],
+            self.clearance,
+        )
+    }
+}
+
+fn same_pair(d: &DisabledPair, a: &str, b: &str) -> bool {
+    (d.a == a && d.b == b) || (d.a == b && d.b == a)
+}
+
+/// Detailed test: some shape of one set is closer than `clearance` to some shape of the other.
+fn shapes_collide(a: &[PlacedShape], a_frame: &Pose, b: &[PlacedShape], b_frame: &Pose, clearance: f64) -> bool {
+    for sa in a {
+        let pa = to_parry(&a_frame.compose(&sa.shape_in_body));
+        for sb in b {
+            let pb = to_parry(&b_frame.compose(&sb.shape_in_body));
+            let hit = if clearance > 0.0 {
+                parry3d_f64::query::distance(&pa, &*sa.shape, &pb, &*sb.shape)
+                    .map(|d| d.distance < clearance)
+                    .unwrap_or(true)
+            } else {
+                parry3d_f64::query::intersection_test(&pa, &*sa.shape, &pb, &*sb.shape)
+                    .map(|i| i.intersecting)
+                    .unwrap_or(true)
+            };
+            if hit {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AllowedToml {
+    #[serde(default)]
+    samples: Option<u64>,
+    #[serde(default)]
+    clearance_m: Option<f64>,
+    #[serde(default)]
+    disabled: Vec<DisabledToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DisabledToml {
+    a: String,
+    b: String,
+    reason: String,
+}
+
+/// The allowed-collision file beside the URDF: `<stem>.collision.toml`.
+pub fn allowed_pairs_path(urdf: &Path) -> PathBuf {
+    let stem = urdf.file_stem().and_then(|s| s.to_str()).unwrap_or("robot");
+    urdf.with_file_name(format!("{stem}.collision.toml"))
+}
+
+/// Loads an allowed-collision file and checks its link names against the robot.
+pub fn load_allowed_pairs(path: &Path, robot: &Robot) -> Result<Vec<DisabledPair>, InputError> {
+    let text = ps_model::error::read_text(path, "the allowed-collision file")?;
+    let t: AllowedToml = ps_model::error::parse_toml(path, &text, "allowed-collision file")?;
+    let _ = (t.samples, t.clearance_m);
+    t.disabled
+        .into_iter()
+        .enumerate()
+        .map(|(k, d)| {
+            for name in [&d.a, &d.b] {
+                if robot.body_of_link(name).is_none() {
+                    return Err(InputError::new(
+                        path,
+                        format!("disabled[{k}]"),
+                        format!("link '{name}' is not a body of the robot"),
+                        "regenerate the file with `placement-scan collision-pairs ROBOT.urdf`",
+                    ));
+                }
+            }
+            Ok(DisabledPair {
+                a: d.a,
+                b: d.b,
+                reason: d.reason,
+            })
+        })
+        .collect()
+}
+
+/// Finds the robot-body pairs that are never or always in contact over `samples` random
+/// configurations within limits (deterministic), as MoveIt's setup assistant does; adjacent pairs
+/// are reported too. The tool is not included (it is always checked).
+pub fn sample_allowed_pairs(robot: &Robot, clearance: f64, samples: u64) -> Result<Vec<DisabledPair>, InputError> {
+    let model = CollisionModel::new(robot, None, &Cell::empty(), &[], clearance)?;
+    let chain = ps_kinematics::Chain::new(robot);
+    let mut data = model.new_data();
+    let mut counts = vec![0u64; model.pairs.len()];
+    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut q = vec![0.0; robot.dof()];
+    for _ in 0..samples {
+        for (i, j) in robot.joints.iter().enumerate() {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            let (lo, hi) = (
+                j.lower.max(-2.0 * std::f64::consts::PI),
+                j.upper.min(2.0 * std::f64::consts::PI),
+            );
+            q[i] = lo + (hi - lo) * u;
+        }
+        chain.body_poses(&q, &mut data.body_in_base);
+        for (k, &(i, j)) in model.pairs.iter().enumerate() {
+            if model.pair_in_contact(&data, i, j) {
+                counts[k] += 1;
+            }
+        }
+    }
+    let mut out: Vec<DisabledPair> = model.disabled.clone();
+    for (k, &(i, j)) in model.pairs.iter().enumerate() {
+        let reason = if counts[k] == 0 {
+            "never"
+        } else if counts[k] == samples {
+            "always"
+        } else {
+            continue;
+        };
+        out.push(DisabledPair {
+            a: model.bodies[i].name.clone(),
+            b: model.bodies[j].name.clone(),
+            reason: reason.into(),
+        });
+    }
+    Ok(out)
+}
+
+/// The text of an allowed-collision file.
+pub fn allowed_pairs_toml(pairs: &[DisabledPair], urdf: &Path, samples: u64, clearance: f64) -> String {
+    let mut s = format!(
+        "# Pairs of robot links that are never checked for self-collision.\n\
+         # GENERATED by `placement-scan collision-pairs {}` from {samples} random configurations\n\
+         # within joint limits (clearance {clearance} m): adjacent links, pairs never in contact, pairs\n\
+         # always in contact. The tool is always checked against every link but the flange.\n\
+         samples = {samples}\nclearance_m = {clearance}\n",
+        urdf.display()
+    );
+    for p in pairs {
+        s += &format!(
+            "\n[[disabled]]\na = \"{}\"\nb = \"{}\"\nreason = \"{}\"\n",
+            p.a, p.b, p.reason
+        );
+    }
+    s
+}

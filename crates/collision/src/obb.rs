@@ -1,0 +1,104 @@
+//! Oriented bounding boxes: fitted exactly around a body's convex shapes (support functions), and
+//! tested for overlap with the separating-axis test of parry's cuboid-cuboid query.
+
+use crate::shape::{support_extent, to_parry, PlacedShape};
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::shape::Cuboid;
+use ps_model::Pose;
+
+/// A box in a body frame: `box_in_body` places its centre and axes, `half_extents` its size (m).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obb {
+    pub box_in_body: Pose,
+    pub half_extents: Vector3<f64>,
+}
+
+impl Obb {
+    pub fn volume(&self) -> f64 {
+        8.0 * self.half_extents.x * self.half_extents.y * self.half_extents.z
+    }
+
+    /// Lowest z (in the frame `body_in_world` maps to) of the box.
+    #[inline]
+    pub fn min_z(&self, box_in_world: &Pose) -> f64 {
+        let r = &box_in_world.rotation;
+        let h = &self.half_extents;
+        box_in_world.translation.z - (r[(2, 0)].abs() * h.x + r[(2, 1)].abs() * h.y + r[(2, 2)].abs() * h.z)
+    }
+
+    /// The cuboid inflated by `margin` on every side.
+    pub fn cuboid(&self, margin: f64) -> Cuboid {
+        let h = self.half_extents.add_scalar(margin);
+        Cuboid::new(PVec::new(h.x, h.y, h.z))
+    }
+}
+
+/// The tightest box over a few candidate orientations (body axes, each shape's axes, principal
+/// axes of the shapes' support points), each sized exactly by support functions.
+pub fn fit(shapes: &[PlacedShape]) -> Option<Obb> {
+    if shapes.is_empty() {
+        return None;
+    }
+    let mut candidates: Vec<Matrix3<f64>> = vec![Matrix3::identity()];
+    candidates.extend(shapes.iter().map(|s| s.shape_in_body.rotation));
+    // Principal axes of support points in 26 directions per shape.
+    let mut pts = Vec::new();
+    for s in shapes {
+        for x in -1..=1 {
+            for y in -1..=1 {
+                for z in -1..=1 {
+                    if (x, y, z) == (0, 0, 0) {
+                        continue;
+                    }
+                    let d = Vector3::new(x as f64, y as f64, z as f64).normalize();
+                    let sm = s.shape.as_support_map().expect("convex");
+                    let local = s.shape_in_body.rotation.transpose() * d;
+                    let p = sm.local_support_point(PVec::new(local.x, local.y, local.z));
+                    pts.push(s.shape_in_body.transform_point(&Vector3::new(p.x, p.y, p.z)));
+                }
+            }
+        }
+    }
+    let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+    let cov = pts
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum::<Matrix3<f64>>();
+    let eig = SymmetricEigen::new(cov).eigenvectors;
+    let mut pca = eig;
+    if pca.determinant() < 0.0 {
+        pca.set_column(2, &(-pca.column(2)));
+    }
+    candidates.push(pca);
+    candidates
+        .into_iter()
+        .map(|r| {
+            let mut lo = Vector3::zeros();
+            let mut hi = Vector3::zeros();
+            for k in 0..3 {
+                let axis = r.column(k).into_owned();
+                hi[k] = shapes
+                    .iter()
+                    .map(|s| support_extent(s, &axis))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                lo[k] = -shapes
+                    .iter()
+                    .map(|s| support_extent(s, &-axis))
+                    .fold(f64::NEG_INFINITY, f64::max);
+            }
+            let centre_local = (lo + hi) * 0.5;
+            Obb {
+                box_in_body: Pose::new(r, r * centre_local),
+                half_extents: (hi - lo) * 0.5,
+            }
+        })
+        .min_by(|a, b| a.volume().total_cmp(&b.volume()))
+}
+
+/// True when the two boxes, each inflated by `margin`, overlap (SAT, 15 axes).
+#[inline]
+pub fn overlap(a: &Obb, a_in_world: &Pose, b: &Obb, b_in_world: &Pose, margin: f64) -> bool {
+    let pos12 = to_parry(&a_in_world.inverse().compose(b_in_world));
+    parry3d_f64::query::details::intersection_test_cuboid_cuboid(&pos12, &a.cuboid(margin), &b.cuboid(margin))
+}
