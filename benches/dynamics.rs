@@ -39,8 +39,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("energy_1000_samples", |b| {
         b.iter(|| {
             ws.reset();
-            for k in 0..1000 {
-                let s = &states[k];
+            for (k, s) in states.iter().take(1000).enumerate() {
                 ws.push(&model, &power, k as f64 * 0.004, &s[0..6], &s[6..12], &s[12..18]);
             }
             black_box(ws.energy_j())

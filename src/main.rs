@@ -33,11 +33,14 @@ enum Command {
     Energy(cmd::energy::EnergyArgs),
     /// Time series of one placement: TCP, joints, torques, motor power and energy along the path.
     Trace(cmd::trace::TraceArgs),
+    /// Feasibility of one placement (capsule, quick check, full check) with the reason if not,
+    /// and its energy if so.
+    Check(cmd::check::CheckArgs),
     /// Regenerate the allowed-collision pairs of a robot by sampling random configurations.
     CollisionPairs(cmd::collision_pairs::CollisionPairsArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "trace", "collision-pairs", "help"];
+const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "trace", "collision-pairs", "check", "help"];
 
 fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
@@ -53,10 +56,13 @@ fn main() {
         Command::Ik(a) => cmd::ik::run(a),
         Command::Energy(a) => cmd::energy::run(a),
         Command::Trace(a) => cmd::trace::run(a),
+        Command::Check(a) => cmd::check::run(a),
         Command::CollisionPairs(a) => cmd::collision_pairs::run(a),
     };
     if let Err(CliError { message, code }) = result {
-        eprintln!("error: {message}");
+        if !message.is_empty() {
+            eprintln!("error: {message}");
+        }
         std::process::exit(code);
     }
 }

@@ -194,12 +194,61 @@ impl PlacementArgs {
     }
 }
 
+/// The cell and collision settings.
+#[derive(Args, Debug, Clone)]
+pub struct CellArgs {
+    /// Cell file (TOML): floor and obstacles in the robot base frame [default: a floor at z = 0].
+    #[arg(long, value_name = "FILE")]
+    pub cell: Option<PathBuf>,
+    /// Safety margin between bodies (mm): closer counts as a collision.
+    #[arg(long, default_value_t = 5.0, value_name = "MM")]
+    pub clearance: f64,
+}
+
+/// The collision model of the robot and tool in the cell, with the allowed pairs from
+/// `<urdf stem>.collision.toml` (sampled on the fly when that file is missing).
+pub fn collision_model(
+    setup: &ps_model::RobotSetup,
+    urdf: &std::path::Path,
+    cell: &CellArgs,
+) -> Result<ps_collision::CollisionModel, CliError> {
+    if !(cell.clearance.is_finite() && (0.0..=500.0).contains(&cell.clearance)) {
+        return Err(CliError::usage(format!(
+            "--clearance {} mm: give a margin between 0 and 500 mm",
+            cell.clearance
+        )));
+    }
+    let clearance = cell.clearance * 1e-3;
+    let cell_model = match &cell.cell {
+        Some(p) => ps_collision::Cell::load(p)?,
+        None => ps_collision::Cell::floor_only(),
+    };
+    let acm_path = ps_collision::allowed_pairs_path(urdf);
+    let allowed = if acm_path.is_file() {
+        ps_collision::load_allowed_pairs(&acm_path, &setup.robot)?
+    } else {
+        eprintln!(
+            "note: no {} ; sampling allowed collision pairs now (placement-scan collision-pairs writes it)",
+            acm_path.display()
+        );
+        ps_collision::sample_allowed_pairs(&setup.robot, clearance, 20_000)?
+    };
+    Ok(ps_collision::CollisionModel::new(
+        &setup.robot,
+        setup.tool.as_ref(),
+        &cell_model,
+        &allowed,
+        clearance,
+    )?)
+}
+
 /// Loads everything one placement needs.
 pub fn single_placement_scenario(
     robot: &RobotArgs,
     payload: &PayloadArgs,
     motion: &MotionArgs,
     placement: &PlacementArgs,
+    cell: &CellArgs,
     regen: ps_dynamics::Regen,
 ) -> Result<ps_scan::Scenario, CliError> {
     let setup = load_setup(robot, Some(payload), ToolChoice::Bundled, &payload.tool)?;
@@ -209,5 +258,6 @@ pub fn single_placement_scenario(
     }
     let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), regen);
     let options = motion.options(placement.config()?)?;
-    Ok(ps_scan::Scenario::new(setup, path, power, options))
+    let collision = collision_model(&setup, &robot.urdf, cell)?;
+    Ok(ps_scan::Scenario::new(setup, path, power, options, collision))
 }

@@ -1,12 +1,11 @@
 //! `placement-scan trace`: the time series of one placement (TCP, joints, torques, power, energy).
 
 use super::common::{
-    single_placement_scenario, CliError, CliResult, MotionArgs, PayloadArgs, PlacementArgs, RobotArgs,
+    single_placement_scenario, CellArgs, CliError, CliResult, MotionArgs, PayloadArgs, PlacementArgs, RobotArgs,
 };
 use super::energy::{print_summary, summary_json, write_csv, PowerArgs};
 use clap::Args;
 use ps_dynamics::export::{energy_columns, push_energy_fields};
-use ps_kinematics::Chain;
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -21,6 +20,8 @@ pub struct TraceArgs {
     pub payload: PayloadArgs,
     #[command(flatten)]
     pub power: PowerArgs,
+    #[command(flatten)]
+    pub cell: CellArgs,
     /// Write the time series to this CSV: t, x, y, z (TCP in base, m), v_tcp (m/s), then the
     /// columns of the energy command.
     #[arg(long, value_name = "trace.csv")]
@@ -37,18 +38,20 @@ pub fn trace_columns(dof: usize) -> Vec<String> {
     h
 }
 
-/// Simulates one placement and returns the summary and the trace rows.
+/// Checks and simulates one placement (its configuration is the scenario's) and returns the
+/// summary and the trace rows.
 pub fn trace_rows(
     scenario: &ps_scan::Scenario,
+    config: ps_kinematics::Config,
     wobj: &ps_model::Pose,
-) -> Result<(ps_dynamics::EnergySummary, Vec<Vec<String>>), ps_motion::PathFailure> {
-    let chain = Chain::new(&scenario.setup.robot);
-    let planner = scenario.planner();
+) -> Result<(ps_dynamics::EnergySummary, Vec<Vec<String>>), ps_scan::Rejection> {
+    let planner = scenario.planner(config);
     let mut ws = scenario.workspace();
+    scenario.check(&planner, wobj, &mut ws)?;
     let mut rows = Vec::new();
-    let summary = scenario.simulate(&planner, wobj, &mut ws, |k, m, out| {
+    let summary = scenario.energy(&mut ws, |k, m, out| {
         let (q, qd, qdd) = m.sample(k);
-        let tcp = chain.tip_pose(q).compose(&scenario.tcp_in_flange).translation;
+        let tcp = scenario.chain.tip_pose(q).compose(&scenario.tcp_in_flange).translation;
         let mut f = vec![
             format!("{}", m.t[k]),
             format!("{}", tcp.x),
@@ -58,7 +61,7 @@ pub fn trace_rows(
         ];
         push_energy_fields(q, qd, qdd, out, &mut f);
         rows.push(f);
-    })?;
+    });
     Ok((summary, rows))
 }
 
@@ -68,14 +71,16 @@ pub fn run(args: &TraceArgs) -> CliResult {
         &args.payload,
         &args.motion,
         &args.placement,
+        &args.cell,
         args.power.regen,
     )?;
     let wobj = args.placement.wobj_in_base()?;
-    let (summary, rows) = trace_rows(&scenario, &wobj).map_err(|f| {
+    let (summary, rows) = trace_rows(&scenario, args.placement.config()?, &wobj).map_err(|r| {
         CliError::negative(format!(
-            "the path cannot be executed here: {}: {}",
-            f.code(),
-            f.detail()
+            "the placement is infeasible ({} check): {}: {}",
+            r.stage.name(),
+            r.code,
+            r.detail
         ))
     })?;
     if let Some(out) = &args.out {

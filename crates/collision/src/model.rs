@@ -8,7 +8,7 @@
 use crate::cell::Cell;
 use crate::obb::{self, Obb};
 use crate::shape::{build, to_parry, PlacedShape};
-use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::math::{Pose as PPose, Vector as PVec};
 use ps_model::{InputError, Pose, Robot, Tool};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -31,6 +31,8 @@ pub struct Obstacle {
     pub name: String,
     pub shapes: Vec<PlacedShape>,
     pub obb: Obb,
+    /// The OBB's box frame in the base frame (parry form).
+    pub obb_pose: PPose,
 }
 
 /// A pair of robot bodies that is never checked, and why.
@@ -83,6 +85,8 @@ pub struct CollisionStats {
 pub struct CollisionData {
     pub body_in_base: Vec<Pose>,
     pub stats: CollisionStats,
+    /// Box frame of every body's OBB in the base frame (parry form), set per configuration.
+    obb_pose: Vec<PPose>,
 }
 
 impl CollisionModel {
@@ -168,10 +172,12 @@ impl CollisionModel {
             .map(|o| {
                 let shapes = vec![build(&o.spec, &format!("obstacle '{}'", o.name))?];
                 let obb = obb::fit(&shapes).expect("one shape");
+                let obb_pose = obb::posed(&obb, &Pose::IDENTITY);
                 Ok(Obstacle {
                     name: o.name.clone(),
                     shapes,
                     obb,
+                    obb_pose,
                 })
             })
             .collect::<Result<Vec<_>, InputError>>()?;
@@ -190,6 +196,7 @@ impl CollisionModel {
         CollisionData {
             body_in_base: vec![Pose::IDENTITY; self.dof + 1],
             stats: CollisionStats::default(),
+            obb_pose: vec![PPose::IDENTITY; self.bodies.len()],
         }
     }
 
@@ -206,6 +213,14 @@ impl CollisionModel {
     fn obb_in_base(&self, data: &CollisionData, i: usize) -> Pose {
         let b = &self.bodies[i];
         data.body_in_base[b.frame].compose(&b.obb.box_in_body)
+    }
+
+    /// Places every body's OBB for the configuration in `data.body_in_base`.
+    #[inline]
+    fn pose_boxes(&self, data: &mut CollisionData) {
+        for (i, b) in self.bodies.iter().enumerate() {
+            data.obb_pose[i] = obb::posed(&b.obb, &data.body_in_base[b.frame]);
+        }
     }
 
     /// The first contact at joint values `q` (fixed order: floor, obstacles, self pairs), or None.
@@ -239,6 +254,7 @@ impl CollisionModel {
 
     fn first_contact(&self, data: &mut CollisionData, skip_obb: bool) -> Option<Contact> {
         let c = self.clearance;
+        self.pose_boxes(data);
         if let Some(floor) = self.floor_z {
             for (i, b) in self.bodies.iter().enumerate() {
                 if b.frame == 0 {
@@ -257,15 +273,7 @@ impl CollisionModel {
         for (o, obstacle) in self.obstacles.iter().enumerate() {
             for (i, b) in self.bodies.iter().enumerate() {
                 data.stats.obb_tests += 1;
-                if !skip_obb
-                    && !obb::overlap(
-                        &b.obb,
-                        &self.obb_in_base(data, i),
-                        &obstacle.obb,
-                        &obstacle.obb.box_in_body,
-                        0.5 * c,
-                    )
-                {
+                if !skip_obb && !obb::overlap(&b.obb, &data.obb_pose[i], &obstacle.obb, &obstacle.obb_pose, 0.5 * c) {
                     continue;
                 }
                 data.stats.detailed_tests += 1;
@@ -283,15 +291,7 @@ impl CollisionModel {
         for &(i, j) in &self.pairs {
             let (a, b) = (&self.bodies[i], &self.bodies[j]);
             data.stats.obb_tests += 1;
-            if !skip_obb
-                && !obb::overlap(
-                    &a.obb,
-                    &self.obb_in_base(data, i),
-                    &b.obb,
-                    &self.obb_in_base(data, j),
-                    0.5 * c,
-                )
-            {
+            if !skip_obb && !obb::overlap(&a.obb, &data.obb_pose[i], &b.obb, &data.obb_pose[j], 0.5 * c) {
                 continue;
             }
             data.stats.detailed_tests += 1;
@@ -311,13 +311,11 @@ impl CollisionModel {
     /// Coarse stage for robot bodies `i` and `j` (poses in `data`): do their inflated OBBs overlap?
     pub fn obb_pair_overlaps(&self, data: &CollisionData, i: usize, j: usize) -> bool {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
-        obb::overlap(
-            &a.obb,
-            &self.obb_in_base(data, i),
-            &b.obb,
-            &self.obb_in_base(data, j),
-            0.5 * self.clearance,
-        )
+        let (pa, pb) = (
+            obb::posed(&a.obb, &data.body_in_base[a.frame]),
+            obb::posed(&b.obb, &data.body_in_base[b.frame]),
+        );
+        obb::overlap(&a.obb, &pa, &b.obb, &pb, 0.5 * self.clearance)
     }
 
     /// Coarse stage against the floor at `floor_z`: can body `i` be closer than the clearance?

@@ -3,7 +3,7 @@
 
 use crate::shape::{support_extent, to_parry, PlacedShape};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
-use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::math::{Pose as PPose, Vector as PVec};
 use parry3d_f64::shape::Cuboid;
 use ps_model::Pose;
 
@@ -15,6 +15,12 @@ pub struct Obb {
 }
 
 impl Obb {
+    /// Radius of the sphere around the box centre that holds the box.
+    #[inline]
+    pub fn bounding_radius(&self) -> f64 {
+        self.half_extents.norm()
+    }
+
     pub fn volume(&self) -> f64 {
         8.0 * self.half_extents.x * self.half_extents.y * self.half_extents.z
     }
@@ -96,9 +102,20 @@ pub fn fit(shapes: &[PlacedShape]) -> Option<Obb> {
         .min_by(|a, b| a.volume().total_cmp(&b.volume()))
 }
 
-/// True when the two boxes, each inflated by `margin`, overlap (SAT, 15 axes).
+/// True when the two boxes (placed by `a_pose`, `b_pose`: box frames in the world, parry form),
+/// each inflated by `margin`, overlap: a bounding-sphere test first, then SAT on 15 axes.
 #[inline]
-pub fn overlap(a: &Obb, a_in_world: &Pose, b: &Obb, b_in_world: &Pose, margin: f64) -> bool {
-    let pos12 = to_parry(&a_in_world.inverse().compose(b_in_world));
+pub fn overlap(a: &Obb, a_pose: &PPose, b: &Obb, b_pose: &PPose, margin: f64) -> bool {
+    let r = a.bounding_radius() + b.bounding_radius() + 2.0 * margin;
+    if (a_pose.translation - b_pose.translation).length_squared() > r * r {
+        return false;
+    }
+    let pos12 = a_pose.inv_mul(b_pose);
     parry3d_f64::query::details::intersection_test_cuboid_cuboid(&pos12, &a.cuboid(margin), &b.cuboid(margin))
+}
+
+/// The box frame in the world, in parry's form, for [`overlap`].
+#[inline]
+pub fn posed(obb: &Obb, body_in_world: &Pose) -> PPose {
+    to_parry(&body_in_world.compose(&obb.box_in_body))
 }

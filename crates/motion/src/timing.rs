@@ -270,7 +270,7 @@ impl<'a> MotionPlanner<'a> {
     /// Solves IK at `s` near `seed` in the configured arm configuration (`tracking`: see
     /// [`ArmIk::solve_near`]).
     #[inline]
-    fn solve(
+    pub fn solve_at(
         &self,
         wobj_in_base: &Pose,
         s: f64,
@@ -308,25 +308,6 @@ impl<'a> MotionPlanner<'a> {
             })
     }
 
-    /// Quick check: IK at `points` positions spread evenly along the path (no timing). `seed` and
-    /// `q` are scratch of length dof.
-    pub fn quick_check(
-        &self,
-        wobj_in_base: &Pose,
-        points: usize,
-        seed: &mut [f64],
-        q: &mut [f64],
-    ) -> Result<(), PathFailure> {
-        seed.iter_mut().for_each(|v| *v = 0.0);
-        let n = points.max(2);
-        for k in 0..n {
-            let s = self.path.length * k as f64 / (n - 1) as f64;
-            self.solve(wobj_in_base, s, k, seed, k > 0, q)?;
-            seed.copy_from_slice(q);
-        }
-        Ok(())
-    }
-
     /// Times the path at the work-object pose and samples it into `ws`.
     pub fn plan(&self, wobj_in_base: &Pose, ws: &mut MotionWorkspace) -> Result<(), PathFailure> {
         let dof = self.limits.speed.len();
@@ -362,7 +343,7 @@ impl<'a> MotionPlanner<'a> {
             if j > 0 {
                 seed.copy_from_slice(&ws.grid_q[(j - 1) * dof..j * dof]);
             }
-            let sing = self.solve(wobj_in_base, ws.grid_s[j], j, seed, j > 0, q)?;
+            let sing = self.solve_at(wobj_in_base, ws.grid_s[j], j, seed, j > 0, q)?;
             if sing.wrist || sing.shoulder {
                 return Err(PathFailure::Singularity {
                     point: j,
@@ -542,7 +523,7 @@ impl<'a> MotionPlanner<'a> {
             } else {
                 seed.copy_from_slice(&ws.q[(k - 1) * dof..k * dof]);
             }
-            self.solve(wobj_in_base, s, k, seed, true, q)?;
+            self.solve_at(wobj_in_base, s, k, seed, true, q)?;
             ws.q.extend_from_slice(q);
         }
         let m = ws.t.len();

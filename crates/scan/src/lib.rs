@@ -1,6 +1,8 @@
-//! The placement scan of placement-scan: a [`scenario::Scenario`] holds the fixed inputs; the
-//! scan evaluates candidate work-object placements against it.
+//! The placement scan of placement-scan: a [`scenario::Scenario`] holds the fixed inputs and
+//! evaluates one placement through the pipeline (capsule, quick check, full check, energy).
 
+pub mod capsule;
 pub mod scenario;
 
-pub use scenario::{Scenario, Workspace};
+pub use capsule::Capsule;
+pub use scenario::{Feasible, Rejection, Scenario, Stage, Verdict, Workspace};

@@ -1,10 +1,73 @@
-//! Everything fixed during a scan (robot, tool, drives, path, options), and the evaluation of one
-//! placement: motion timing, inverse dynamics, drive model, energy.
+//! Everything fixed during a scan (robot, tool, drives, cell, path, options), and the evaluation
+//! of one placement in the published pipeline's order with early exit: capsule pre-filter, quick
+//! check (IK and collision at a few points), full check (timed path: IK in one configuration,
+//! joint limits, joint speeds, collision at every sample), then the energy simulation.
 
+use crate::capsule::Capsule;
+use ps_collision::{CollisionData, CollisionModel};
 use ps_dynamics::{DynamicsModel, EnergySummary, EnergyWorkspace, PowerModel, SampleOutput};
-use ps_kinematics::ArmIk;
+use ps_kinematics::{ArmIk, Chain, Config};
 use ps_model::{Pose, RobotSetup};
 use ps_motion::{GeometricPath, JointLimits, MotionOptions, MotionPlanner, MotionWorkspace, PathFailure, PathSpec};
+
+/// The pipeline stage that decided a placement.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Stage {
+    Capsule,
+    Quick,
+    Full,
+}
+
+impl Stage {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Stage::Capsule => "capsule",
+            Stage::Quick => "quick",
+            Stage::Full => "full",
+        }
+    }
+}
+
+/// Why a placement is infeasible: the stage, a reason code and a human detail.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rejection {
+    pub stage: Stage,
+    /// `outside_capsule`, `unreachable`, `joint_limit`, `joint_speed`, `configuration_jump`,
+    /// `singularity` or `collision`.
+    pub code: &'static str,
+    pub detail: String,
+}
+
+/// The energy result of a feasible placement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Feasible {
+    pub config: Config,
+    pub energy_j: f64,
+    pub energy_axis_j: Vec<f64>,
+    pub peak_power_w: f64,
+    pub mean_power_w: f64,
+    pub cycle_time_s: f64,
+}
+
+impl Feasible {
+    fn from_summary(config: Config, s: &EnergySummary) -> Feasible {
+        Feasible {
+            config,
+            energy_j: s.energy_j,
+            energy_axis_j: s.energy_axis_j.clone(),
+            peak_power_w: s.peak_power_w,
+            mean_power_w: s.mean_power_w,
+            cycle_time_s: s.duration_s,
+        }
+    }
+}
+
+/// The verdict on one placement.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Verdict {
+    Feasible(Feasible),
+    Rejected(Rejection),
+}
 
 /// The immutable description of one scan (or one placement): shared by all threads.
 #[derive(Clone, Debug)]
@@ -12,29 +75,45 @@ pub struct Scenario {
     pub setup: RobotSetup,
     pub path_spec: PathSpec,
     pub path: GeometricPath,
+    pub chain: Chain,
     pub ik: ArmIk,
     pub limits: JointLimits,
     pub dynamics: DynamicsModel,
     pub power: PowerModel,
     pub motion: MotionOptions,
+    pub collision: CollisionModel,
+    pub capsule: Capsule,
     pub tcp_in_flange: Pose,
+    /// Points of the quick check, spread evenly along the path.
+    pub quick_points: usize,
 }
 
-/// Per-thread scratch of [`Scenario::simulate`].
+/// Per-thread scratch.
 #[derive(Clone, Debug)]
 pub struct Workspace {
     pub motion: MotionWorkspace,
     pub energy: EnergyWorkspace,
+    pub collision: CollisionData,
+    seed: Vec<f64>,
+    q: Vec<f64>,
 }
 
 impl Scenario {
-    pub fn new(setup: RobotSetup, path_spec: PathSpec, power: PowerModel, motion: MotionOptions) -> Scenario {
+    pub fn new(
+        setup: RobotSetup,
+        path_spec: PathSpec,
+        power: PowerModel,
+        motion: MotionOptions,
+        collision: CollisionModel,
+    ) -> Scenario {
         let path = GeometricPath::new(&path_spec);
         let ik = ArmIk::for_robot(&setup.robot);
         let limits = JointLimits::new(&setup.robot, setup.drives.as_ref());
         let dynamics = DynamicsModel::new(&setup.robot, setup.tool.as_ref());
         let tcp_in_flange = setup.tcp_in_flange();
+        let capsule = Capsule::for_robot(&setup.robot, &tcp_in_flange);
         Scenario {
+            chain: Chain::new(&setup.robot),
             setup,
             path_spec,
             path,
@@ -43,42 +122,145 @@ impl Scenario {
             dynamics,
             power,
             motion,
+            collision,
+            capsule,
             tcp_in_flange,
+            quick_points: 10,
         }
     }
 
     pub fn workspace(&self) -> Workspace {
+        let n = self.setup.robot.dof();
         Workspace {
             motion: MotionWorkspace::default(),
             energy: EnergyWorkspace::new(&self.dynamics),
+            collision: self.collision.new_data(),
+            seed: vec![0.0; n],
+            q: vec![0.0; n],
         }
     }
 
-    pub fn planner(&self) -> MotionPlanner<'_> {
-        MotionPlanner::new(
-            &self.path,
-            &self.ik,
-            &self.limits,
-            &self.tcp_in_flange,
-            self.motion.clone(),
-        )
+    /// The motion planner in arm configuration `config`.
+    pub fn planner(&self, config: Config) -> MotionPlanner<'_> {
+        let options = MotionOptions {
+            config,
+            ..self.motion.clone()
+        };
+        MotionPlanner::new(&self.path, &self.ik, &self.limits, &self.tcp_in_flange, options)
     }
 
-    /// Times the path at `wobj_in_base` and integrates its energy; `each` sees every sample.
-    pub fn simulate(
+    fn path_rejection(stage: Stage, f: &PathFailure) -> Rejection {
+        Rejection {
+            stage,
+            code: f.code(),
+            detail: f.detail(),
+        }
+    }
+
+    fn collision_rejection(&self, stage: Stage, data: &mut CollisionData, what: String) -> Option<Rejection> {
+        self.collision.check_posed(data).map(|c| Rejection {
+            stage,
+            code: "collision",
+            detail: format!("{} {what}", self.collision.describe(&c)),
+        })
+    }
+
+    /// The feasibility checks, without the energy: the capsule, the quick check, then the full
+    /// check (the timed path is left in `ws.motion`).
+    pub fn check(&self, planner: &MotionPlanner<'_>, wobj_in_base: &Pose, ws: &mut Workspace) -> Result<(), Rejection> {
+        let origin = wobj_in_base.translation;
+        if !self.capsule.contains(&origin) {
+            return Err(Rejection {
+                stage: Stage::Capsule,
+                code: "outside_capsule",
+                detail: format!(
+                    "work-object origin ({:.4}, {:.4}, {:.4}) m is outside the reach capsule",
+                    origin.x, origin.y, origin.z
+                ),
+            });
+        }
+        // Quick check: IK and collision at a few points spread along the path. Each point takes
+        // any turn within limits (no tracking between sparse points), so this stage never
+        // rejects what the full check would accept for a turn choice.
+        let n = self.quick_points.max(2);
+        ws.seed.iter_mut().for_each(|v| *v = 0.0);
+        for k in 0..n {
+            let s = self.path.length * k as f64 / (n - 1) as f64;
+            planner
+                .solve_at(wobj_in_base, s, k, &ws.seed, false, &mut ws.q)
+                .map_err(|f| Self::path_rejection(Stage::Quick, &f))?;
+            self.chain.body_poses(&ws.q, &mut ws.collision.body_in_base);
+            if let Some(r) = self.collision_rejection(
+                Stage::Quick,
+                &mut ws.collision,
+                format!("at quick-check point {k} (s = {s:.4} m)"),
+            ) {
+                return Err(r);
+            }
+            ws.seed.copy_from_slice(&ws.q);
+        }
+        // Full check: the timed path, then collision at every controller sample.
+        planner
+            .plan(wobj_in_base, &mut ws.motion)
+            .map_err(|f| Self::path_rejection(Stage::Full, &f))?;
+        for k in 0..ws.motion.samples() {
+            self.chain
+                .body_poses(ws.motion.sample(k).0, &mut ws.collision.body_in_base);
+            if self.collision.check_posed(&mut ws.collision).is_some() {
+                let what = format!(
+                    "at sample {k} (t = {:.3} s, s = {:.4} m)",
+                    ws.motion.t[k], ws.motion.s[k]
+                );
+                return Err(self
+                    .collision_rejection(Stage::Full, &mut ws.collision, what)
+                    .expect("same configuration"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Integrates the energy of the timed path in `ws.motion`; `each` sees every sample.
+    pub fn energy(
         &self,
-        planner: &MotionPlanner<'_>,
-        wobj_in_base: &Pose,
         ws: &mut Workspace,
         mut each: impl FnMut(usize, &MotionWorkspace, &SampleOutput),
-    ) -> Result<EnergySummary, PathFailure> {
-        planner.plan(wobj_in_base, &mut ws.motion)?;
+    ) -> EnergySummary {
         ws.energy.reset();
         for k in 0..ws.motion.samples() {
             let (q, qd, qdd) = ws.motion.sample(k);
             ws.energy.push(&self.dynamics, &self.power, ws.motion.t[k], q, qd, qdd);
             each(k, &ws.motion, &ws.energy.out);
         }
-        Ok(ws.energy.summary(&self.power))
+        ws.energy.summary(&self.power)
+    }
+
+    /// Checks and simulates one placement in one configuration.
+    pub fn evaluate(&self, planner: &MotionPlanner<'_>, wobj_in_base: &Pose, ws: &mut Workspace) -> Verdict {
+        match self.check(planner, wobj_in_base, ws) {
+            Err(r) => Verdict::Rejected(r),
+            Ok(()) => Verdict::Feasible(Feasible::from_summary(
+                planner.options.config,
+                &self.energy(ws, |_, _, _| {}),
+            )),
+        }
+    }
+
+    /// Evaluates every configuration in `configs` and keeps the feasible one with the least
+    /// energy (ties: the first in the list); if none is feasible, the first configuration's
+    /// rejection.
+    pub fn evaluate_best(&self, planners: &[MotionPlanner<'_>], wobj_in_base: &Pose, ws: &mut Workspace) -> Verdict {
+        let mut best: Option<Verdict> = None;
+        for p in planners {
+            let v = self.evaluate(p, wobj_in_base, ws);
+            best = match (best, v) {
+                (None, v) => Some(v),
+                (Some(Verdict::Feasible(a)), Verdict::Feasible(b)) => {
+                    Some(Verdict::Feasible(if b.energy_j < a.energy_j { b } else { a }))
+                }
+                (Some(Verdict::Rejected(_)), v @ Verdict::Feasible(_)) => Some(v),
+                (Some(b), Verdict::Rejected(_)) => Some(b),
+            };
+        }
+        best.expect("at least one configuration")
     }
 }
