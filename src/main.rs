@@ -25,6 +25,9 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The main job: scan every placement of the path on a grid, rank by motor energy, export.
+    /// `placement-scan ROBOT.urdf ...` is short for `placement-scan scan ROBOT.urdf ...`.
+    Scan(cmd::scan::ScanArgs),
     /// Forward kinematics: flange (and TCP) pose of a joint vector.
     Fk(cmd::fk::FkArgs),
     /// Inverse kinematics: every joint solution of a flange pose, with its arm configuration.
@@ -40,18 +43,28 @@ enum Command {
     CollisionPairs(cmd::collision_pairs::CollisionPairsArgs),
 }
 
-const SUBCOMMANDS: &[&str] = &["fk", "ik", "energy", "trace", "collision-pairs", "check", "help"];
+const SUBCOMMANDS: &[&str] = &[
+    "scan",
+    "fk",
+    "ik",
+    "energy",
+    "trace",
+    "collision-pairs",
+    "check",
+    "help",
+];
 
 fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // `placement-scan ROBOT.urdf ...` is `placement-scan scan ROBOT.urdf ...`.
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) && SUBCOMMANDS.contains(&"scan") {
+        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) {
             args.insert(1, "scan".into());
         }
     }
     let cli = Cli::parse_from(args);
     let result = match &cli.command {
+        Command::Scan(a) => cmd::scan::run(a),
         Command::Fk(a) => cmd::fk::run(a),
         Command::Ik(a) => cmd::ik::run(a),
         Command::Energy(a) => cmd::energy::run(a),

@@ -4,8 +4,8 @@ use super::common::{load_setup, CliError, CliResult, PayloadArgs, RobotArgs};
 use clap::Args;
 use ps_dynamics::export::{energy_columns, push_energy_fields};
 use ps_dynamics::{trajectory_energy, DynamicsModel, EnergySummary, JointTrajectory, PowerModel, Regen};
-use ps_model::io::write_atomically;
 use ps_model::ToolChoice;
+use ps_scan::export::write_csv;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -297,18 +297,5 @@ pub fn run(args: &EnergyArgs) -> CliResult {
     } else {
         print_summary(&summary, &power);
     }
-    Ok(())
-}
-
-/// Writes a header and rows atomically.
-pub fn write_csv(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<(), CliError> {
-    write_atomically(path, |w| {
-        let mut c = csv::Writer::from_writer(w);
-        c.write_record(header)?;
-        for r in rows {
-            c.write_record(r)?;
-        }
-        c.flush()
-    })?;
     Ok(())
 }

@@ -6,4 +6,5 @@ pub mod common;
 pub mod energy;
 pub mod fk;
 pub mod ik;
+pub mod scan;
 pub mod trace;

@@ -3,9 +3,9 @@
 use super::common::{
     single_placement_scenario, CellArgs, CliError, CliResult, MotionArgs, PayloadArgs, PlacementArgs, RobotArgs,
 };
-use super::energy::{print_summary, summary_json, write_csv, PowerArgs};
+use super::energy::{print_summary, summary_json, PowerArgs};
 use clap::Args;
-use ps_dynamics::export::{energy_columns, push_energy_fields};
+use ps_scan::export::{trace_columns, trace_rows, write_csv};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -29,40 +29,6 @@ pub struct TraceArgs {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Header of trace files.
-pub fn trace_columns(dof: usize) -> Vec<String> {
-    let mut h: Vec<String> = ["t", "x", "y", "z", "v_tcp"].iter().map(|s| s.to_string()).collect();
-    h.extend(energy_columns(dof, false));
-    h
-}
-
-/// Checks and simulates one placement (its configuration is the scenario's) and returns the
-/// summary and the trace rows.
-pub fn trace_rows(
-    scenario: &ps_scan::Scenario,
-    config: ps_kinematics::Config,
-    wobj: &ps_model::Pose,
-) -> Result<(ps_dynamics::EnergySummary, Vec<Vec<String>>), ps_scan::Rejection> {
-    let planner = scenario.planner(config);
-    let mut ws = scenario.workspace();
-    scenario.check(&planner, wobj, &mut ws)?;
-    let mut rows = Vec::new();
-    let summary = scenario.energy(&mut ws, |k, m, out| {
-        let (q, qd, qdd) = m.sample(k);
-        let tcp = scenario.chain.tip_pose(q).compose(&scenario.tcp_in_flange).translation;
-        let mut f = vec![
-            format!("{}", m.t[k]),
-            format!("{}", tcp.x),
-            format!("{}", tcp.y),
-            format!("{}", tcp.z),
-            format!("{}", m.sd[k]),
-        ];
-        push_energy_fields(q, qd, qdd, out, &mut f);
-        rows.push(f);
-    });
-    Ok((summary, rows))
 }
 
 pub fn run(args: &TraceArgs) -> CliResult {

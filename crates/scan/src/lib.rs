@@ -2,6 +2,9 @@
 //! evaluates one placement through the pipeline (capsule, quick check, full check, energy).
 
 pub mod capsule;
+pub mod export;
+pub mod grid;
+pub mod run;
 pub mod scenario;
 
 pub use capsule::Capsule;

@@ -168,20 +168,37 @@ impl Scenario {
     /// The feasibility checks, without the energy: the capsule, the quick check, then the full
     /// check (the timed path is left in `ws.motion`).
     pub fn check(&self, planner: &MotionPlanner<'_>, wobj_in_base: &Pose, ws: &mut Workspace) -> Result<(), Rejection> {
+        self.capsule_check(wobj_in_base)?;
+        self.quick_check(planner, wobj_in_base, ws)?;
+        self.full_check(planner, wobj_in_base, ws)
+    }
+
+    /// Stage 1: the work-object origin lies inside the reach capsule.
+    #[inline]
+    pub fn capsule_check(&self, wobj_in_base: &Pose) -> Result<(), Rejection> {
         let origin = wobj_in_base.translation;
-        if !self.capsule.contains(&origin) {
-            return Err(Rejection {
-                stage: Stage::Capsule,
-                code: "outside_capsule",
-                detail: format!(
-                    "work-object origin ({:.4}, {:.4}, {:.4}) m is outside the reach capsule",
-                    origin.x, origin.y, origin.z
-                ),
-            });
+        if self.capsule.contains(&origin) {
+            return Ok(());
         }
-        // Quick check: IK and collision at a few points spread along the path. Each point takes
-        // any turn within limits (no tracking between sparse points), so this stage never
-        // rejects what the full check would accept for a turn choice.
+        Err(Rejection {
+            stage: Stage::Capsule,
+            code: "outside_capsule",
+            detail: format!(
+                "work-object origin ({:.4}, {:.4}, {:.4}) m is outside the reach capsule",
+                origin.x, origin.y, origin.z
+            ),
+        })
+    }
+
+    /// Stage 2: IK and collision at `quick_points` points spread evenly along the path. Each point
+    /// takes any turn within limits (no tracking between sparse points), so this stage never
+    /// rejects what the full check would accept for a turn choice.
+    pub fn quick_check(
+        &self,
+        planner: &MotionPlanner<'_>,
+        wobj_in_base: &Pose,
+        ws: &mut Workspace,
+    ) -> Result<(), Rejection> {
         let n = self.quick_points.max(2);
         ws.seed.iter_mut().for_each(|v| *v = 0.0);
         for k in 0..n {
@@ -199,7 +216,17 @@ impl Scenario {
             }
             ws.seed.copy_from_slice(&ws.q);
         }
-        // Full check: the timed path, then collision at every controller sample.
+        Ok(())
+    }
+
+    /// Stage 3: the timed path (IK in one configuration, joint limits, joint speeds, jumps), then
+    /// collision at every controller sample. The timed path is left in `ws.motion`.
+    pub fn full_check(
+        &self,
+        planner: &MotionPlanner<'_>,
+        wobj_in_base: &Pose,
+        ws: &mut Workspace,
+    ) -> Result<(), Rejection> {
         planner
             .plan(wobj_in_base, &mut ws.motion)
             .map_err(|f| Self::path_rejection(Stage::Full, &f))?;
