@@ -1,0 +1,75 @@
+#!/usr/bin/env python3
+"""Regenerate tests/golden/reference_placements.json, the regression set of reference placements.
+
+Picks, from coarse scans of the bundled robot: the best and the worst placement of a 100 mm scan at
+v1000, a placement rejected for joint speed (reject policy) where a wrist or shoulder axis races
+near a singularity, one rejected for a collision, and one unreachable; then records what
+`placement-scan check` says of each (status, stage, energy). Run it only when the physics changes
+on purpose, and review the diff:
+
+    cargo build --release && python3 scripts/regen_golden.py
+"""
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.join(ROOT, "target", "release", "placement-scan")
+URDF = "robots/irb1600/irb1600_10_12.urdf"
+
+
+def run(*args, ok=(0, 1)):
+    p = subprocess.run([BIN, *args], cwd=ROOT, capture_output=True, text=True)
+    if p.returncode not in ok:
+        sys.exit(f"placement-scan {' '.join(args)}: exit {p.returncode}: {p.stderr}")
+    return p.stdout
+
+
+def scan(extra):
+    out = tempfile.mkdtemp()
+    run(URDF, "--grid", "100mm", "--quiet", "--out", out, *extra)
+    with open(os.path.join(out, "placements.csv")) as f:
+        return list(csv.DictReader(f))
+
+
+def at(row):
+    return f"{row['x']},{row['y']},{row['z']}"
+
+
+def main():
+    rows = scan(["--speed", "v1000"])
+    feasible = [r for r in rows if r["status"] == "feasible"]
+    picks = [
+        ("best of the 100 mm scan at v1000", feasible[0], []),
+        ("worst of the 100 mm scan at v1000", feasible[-1], []),
+        ("unreachable", next(r for r in rows if r["status"] == "unreachable"), []),
+        ("collision", next(r for r in rows if r["status"] == "collision"), []),
+    ]
+    rejected = scan(["--speed", "v1000", "--on-joint-speed", "reject"])
+    fast = [r for r in rejected if r["status"] == "joint_speed"]
+    near_singular = [r for r in fast if any(f"axis {a} speed" in r["detail"] for a in (1, 4, 6))]
+    picks.append(("joint speed near a singularity (reject policy)", (near_singular or fast)[0], ["--on-joint-speed", "reject"]))
+    cases = []
+    for name, row, extra in picks:
+        args = ["--at", at(row), "--speed", "v1000", *extra]
+        v = json.loads(run("check", URDF, "--json", *args))
+        case = {"name": name, "args": args, "status": v["status"]}
+        if v["status"] == "feasible":
+            case["energy_j"] = v["energy_j"]
+            case["cycle_time_s"] = v["cycle_time_s"]
+        else:
+            case["stage"] = v["stage"]
+            case["detail"] = v["detail"]
+        cases.append(case)
+    path = os.path.join(ROOT, "tests", "golden", "reference_placements.json")
+    with open(path, "w") as f:
+        json.dump({"generated_by": "scripts/regen_golden.py", "robot": URDF, "cases": cases}, f, indent=2)
+        f.write("\n")
+    print(f"wrote {path} ({len(cases)} cases)")
+
+
+if __name__ == "__main__":
+    main()
