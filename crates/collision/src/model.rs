@@ -85,8 +85,11 @@ pub struct CollisionStats {
 pub struct CollisionData {
     pub body_in_base: Vec<Pose>,
     pub stats: CollisionStats,
-    /// Box frame of every body's OBB in the base frame (parry form), set per configuration.
+    /// Box frame of every body's OBB in the base frame, set per configuration.
+    obb_world: Vec<Pose>,
+    /// The same in parry's form, converted only for boxes that reach the SAT test.
     obb_pose: Vec<PPose>,
+    obb_pose_ready: Vec<bool>,
 }
 
 impl CollisionModel {
@@ -196,7 +199,9 @@ impl CollisionModel {
         CollisionData {
             body_in_base: vec![Pose::IDENTITY; self.dof + 1],
             stats: CollisionStats::default(),
+            obb_world: vec![Pose::IDENTITY; self.bodies.len()],
             obb_pose: vec![PPose::IDENTITY; self.bodies.len()],
+            obb_pose_ready: vec![false; self.bodies.len()],
         }
     }
 
@@ -219,8 +224,49 @@ impl CollisionModel {
     #[inline]
     fn pose_boxes(&self, data: &mut CollisionData) {
         for (i, b) in self.bodies.iter().enumerate() {
-            data.obb_pose[i] = obb::posed(&b.obb, &data.body_in_base[b.frame]);
+            data.obb_world[i] = data.body_in_base[b.frame].compose(&b.obb.box_in_body);
+            data.obb_pose_ready[i] = false;
         }
+    }
+
+    /// Body `i`'s box frame in parry's form (converted once per configuration).
+    #[inline]
+    fn parry_box(&self, data: &mut CollisionData, i: usize) -> PPose {
+        if !data.obb_pose_ready[i] {
+            data.obb_pose[i] = to_parry(&data.obb_world[i]);
+            data.obb_pose_ready[i] = true;
+        }
+        data.obb_pose[i]
+    }
+
+    /// Coarse stage between bodies `i` and `j` of the posed configuration.
+    #[inline]
+    fn boxes_overlap(&self, data: &mut CollisionData, i: usize, j: usize) -> bool {
+        let m = 0.5 * self.clearance;
+        let (a, b) = (&self.bodies[i].obb, &self.bodies[j].obb);
+        if obb::spheres_apart(a, &data.obb_world[i].translation, b, &data.obb_world[j].translation, m) {
+            return false;
+        }
+        let (pa, pb) = (self.parry_box(data, i), self.parry_box(data, j));
+        obb::sat_overlap(a, &pa, b, &pb, m)
+    }
+
+    /// Coarse stage between body `i` and obstacle `o`.
+    #[inline]
+    fn box_overlaps_obstacle(&self, data: &mut CollisionData, i: usize, o: usize) -> bool {
+        let m = 0.5 * self.clearance;
+        let (a, ob) = (&self.bodies[i].obb, &self.obstacles[o]);
+        if obb::spheres_apart(
+            a,
+            &data.obb_world[i].translation,
+            &ob.obb,
+            &ob.obb.box_in_body.translation,
+            m,
+        ) {
+            return false;
+        }
+        let pa = self.parry_box(data, i);
+        obb::sat_overlap(a, &pa, &ob.obb, &ob.obb_pose, m)
     }
 
     /// The first contact at joint values `q` (fixed order: floor, obstacles, self pairs), or None.
@@ -261,7 +307,7 @@ impl CollisionModel {
                     continue; // the base stands on the floor
                 }
                 data.stats.obb_tests += 1;
-                if !skip_obb && b.obb.min_z(&self.obb_in_base(data, i)) >= floor + c {
+                if !skip_obb && b.obb.min_z(&data.obb_world[i]) >= floor + c {
                     continue;
                 }
                 data.stats.detailed_tests += 1;
@@ -273,7 +319,7 @@ impl CollisionModel {
         for (o, obstacle) in self.obstacles.iter().enumerate() {
             for (i, b) in self.bodies.iter().enumerate() {
                 data.stats.obb_tests += 1;
-                if !skip_obb && !obb::overlap(&b.obb, &data.obb_pose[i], &obstacle.obb, &obstacle.obb_pose, 0.5 * c) {
+                if !skip_obb && !self.box_overlaps_obstacle(data, i, o) {
                     continue;
                 }
                 data.stats.detailed_tests += 1;
@@ -291,7 +337,7 @@ impl CollisionModel {
         for &(i, j) in &self.pairs {
             let (a, b) = (&self.bodies[i], &self.bodies[j]);
             data.stats.obb_tests += 1;
-            if !skip_obb && !obb::overlap(&a.obb, &data.obb_pose[i], &b.obb, &data.obb_pose[j], 0.5 * c) {
+            if !skip_obb && !self.boxes_overlap(data, i, j) {
                 continue;
             }
             data.stats.detailed_tests += 1;
@@ -311,11 +357,13 @@ impl CollisionModel {
     /// Coarse stage for robot bodies `i` and `j` (poses in `data`): do their inflated OBBs overlap?
     pub fn obb_pair_overlaps(&self, data: &CollisionData, i: usize, j: usize) -> bool {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
-        let (pa, pb) = (
-            obb::posed(&a.obb, &data.body_in_base[a.frame]),
-            obb::posed(&b.obb, &data.body_in_base[b.frame]),
-        );
-        obb::overlap(&a.obb, &pa, &b.obb, &pb, 0.5 * self.clearance)
+        obb::overlap(
+            &a.obb,
+            &self.obb_in_base(data, i),
+            &b.obb,
+            &self.obb_in_base(data, j),
+            0.5 * self.clearance,
+        )
     }
 
     /// Coarse stage against the floor at `floor_z`: can body `i` be closer than the clearance?

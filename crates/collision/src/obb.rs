@@ -102,16 +102,27 @@ pub fn fit(shapes: &[PlacedShape]) -> Option<Obb> {
         .min_by(|a, b| a.volume().total_cmp(&b.volume()))
 }
 
-/// True when the two boxes (placed by `a_pose`, `b_pose`: box frames in the world, parry form),
-/// each inflated by `margin`, overlap: a bounding-sphere test first, then SAT on 15 axes.
+/// True when the bounding spheres of the two boxes (centres `a_centre`, `b_centre` in the world),
+/// inflated by `margin` each, are apart: the boxes cannot overlap.
 #[inline]
-pub fn overlap(a: &Obb, a_pose: &PPose, b: &Obb, b_pose: &PPose, margin: f64) -> bool {
+pub fn spheres_apart(a: &Obb, a_centre: &Vector3<f64>, b: &Obb, b_centre: &Vector3<f64>, margin: f64) -> bool {
     let r = a.bounding_radius() + b.bounding_radius() + 2.0 * margin;
-    if (a_pose.translation - b_pose.translation).length_squared() > r * r {
-        return false;
-    }
+    (a_centre - b_centre).norm_squared() > r * r
+}
+
+/// True when the two boxes (box frames `a_pose`, `b_pose` in the world, parry form), each
+/// inflated by `margin`, overlap: the separating-axis test on 15 axes.
+#[inline]
+pub fn sat_overlap(a: &Obb, a_pose: &PPose, b: &Obb, b_pose: &PPose, margin: f64) -> bool {
     let pos12 = a_pose.inv_mul(b_pose);
     parry3d_f64::query::details::intersection_test_cuboid_cuboid(&pos12, &a.cuboid(margin), &b.cuboid(margin))
+}
+
+/// Both stages of the box test: [`spheres_apart`], then [`sat_overlap`].
+#[inline]
+pub fn overlap(a: &Obb, a_world: &Pose, b: &Obb, b_world: &Pose, margin: f64) -> bool {
+    !spheres_apart(a, &a_world.translation, b, &b_world.translation, margin)
+        && sat_overlap(a, &to_parry(a_world), b, &to_parry(b_world), margin)
 }
 
 /// The box frame in the world, in parry's form, for [`overlap`].
