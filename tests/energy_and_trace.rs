@@ -246,3 +246,37 @@ fn unwritable_output_leaves_nothing_behind() {
         stderr(&o)
     );
 }
+
+#[test]
+fn gravity_is_configurable_for_ceiling_mounted_robots() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("still.csv");
+    // The arm held still at q2 = 30 deg for one second: only gravity loads the joints.
+    let mut text = String::from("t,q1,q2,q3,q4,q5,q6\n");
+    for k in 0..=100 {
+        text += &format!("{},0,0.5235987755982988,0,0,0,0\n", k as f64 * 0.01);
+    }
+    std::fs::write(&log, text).unwrap();
+    let urdf = bundled_urdf();
+    let tau2 = |g: &str| {
+        let out = dir.path().join(format!("out{}.csv", g.len()));
+        let o = run(&[
+            "energy",
+            urdf.to_str().unwrap(),
+            "--joints-csv",
+            log.to_str().unwrap(),
+            "--gravity",
+            g,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let (h, rows) = read_csv(&out);
+        rows[50][h.iter().position(|c| c == "tau2").unwrap()]
+    };
+    let (floor, ceiling) = (tau2("0,0,-9.81"), tau2("0,0,9.810"));
+    assert!(
+        floor.abs() > 50.0 && (floor + ceiling).abs() < 1e-9 * floor.abs(),
+        "{floor} {ceiling}"
+    );
+}

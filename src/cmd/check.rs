@@ -32,7 +32,7 @@ pub fn run(args: &CheckArgs) -> CliResult {
         &args.motion,
         &args.placement,
         &args.cell,
-        args.power.regen,
+        &args.power,
     )?;
     let wobj = args.placement.wobj_in_base()?;
     let config = args.placement.config()?;

@@ -249,15 +249,18 @@ pub fn single_placement_scenario(
     motion: &MotionArgs,
     placement: &PlacementArgs,
     cell: &CellArgs,
-    regen: ps_dynamics::Regen,
+    power: &super::energy::PowerArgs,
 ) -> Result<ps_scan::Scenario, CliError> {
     let setup = load_setup(robot, Some(payload), ToolChoice::Bundled, &payload.tool)?;
     let mut path = motion.load_path()?;
     if let Some(s) = &placement.speed {
         path = path.with_speed(parse_speed(s)?);
     }
-    let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), regen);
+    let gravity = power.gravity_in_base()?;
+    let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), power.regen);
     let options = motion.options(placement.config()?)?;
     let collision = collision_model(&setup, &robot.urdf, cell)?;
-    Ok(ps_scan::Scenario::new(setup, path, power, options, collision))
+    let mut scenario = ps_scan::Scenario::new(setup, path, power, options, collision);
+    scenario.dynamics.gravity_in_base = gravity;
+    Ok(scenario)
 }

@@ -35,6 +35,28 @@ pub struct PowerArgs {
     /// none (each axis's negative power clipped to 0), full (net surplus returned, counts negative).
     #[arg(long, default_value = "dc-bus", value_name = "POLICY")]
     pub regen: Regen,
+    /// Gravity in the robot base frame, GX,GY,GZ in m/s² (a ceiling-mounted robot: 0,0,9.81).
+    #[arg(
+        long,
+        default_value = "0,0,-9.81",
+        value_name = "GX,GY,GZ",
+        allow_hyphen_values = true
+    )]
+    pub gravity: String,
+}
+
+impl PowerArgs {
+    pub fn gravity_in_base(&self) -> Result<nalgebra::Vector3<f64>, CliError> {
+        let g = crate::units::parse_numbers(&self.gravity, 3, "--gravity").map_err(CliError::usage)?;
+        let v = nalgebra::Vector3::new(g[0], g[1], g[2]);
+        if v.norm() > 100.0 {
+            return Err(CliError::usage(format!(
+                "--gravity: |g| = {:.2} m/s² is absurd; give m/s² (9.81 on Earth)",
+                v.norm()
+            )));
+        }
+        Ok(v)
+    }
 }
 
 fn csv_error(path: &Path, line: u64, problem: String, fix: &str) -> CliError {
@@ -273,7 +295,8 @@ pub fn run(args: &EnergyArgs) -> CliResult {
     )?;
     let dof = setup.robot.dof();
     let traj = read_joint_csv(&args.joints_csv, dof)?;
-    let model = DynamicsModel::new(&setup.robot, setup.tool.as_ref());
+    let mut model = DynamicsModel::new(&setup.robot, setup.tool.as_ref());
+    model.gravity_in_base = args.power.gravity_in_base()?;
     let power = PowerModel::new(setup.drives.as_ref(), args.power.regen);
     if !power.has_drives() {
         eprintln!("note: no drives file; energies are rigid-body mechanical only");

@@ -206,19 +206,22 @@ pub fn run(args: &ScanArgs) -> CliResult {
     let yaws = parse_list(&args.yaw, parse_angle_rad).map_err(|e| CliError::usage(format!("--yaw: {e}")))?;
     let step = parse_length_m(&args.grid, 1.0).map_err(|e| CliError::usage(format!("--grid: {e}")))?;
     let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), args.power.regen);
+    let gravity = args.power.gravity_in_base()?;
     let options = args.motion.options(Config::DEFAULT)?;
     let collision = collision_model(&setup, &args.robot.urdf, &args.cell)?;
     let floor = collision.floor_z;
     let scenarios: Vec<Scenario> = speeds
         .iter()
         .map(|&s| {
-            Scenario::new(
+            let mut sc = Scenario::new(
                 setup.clone(),
                 path.with_speed(s),
                 power.clone(),
                 options.clone(),
                 collision.clone(),
-            )
+            );
+            sc.dynamics.gravity_in_base = gravity;
+            sc
         })
         .collect();
     let (min, max) = match &args.bounds {
@@ -444,6 +447,7 @@ fn write_outputs(
             "speeds": scenarios.iter().map(|s| speed_label(&s.path_spec.targets[1].speed)).collect::<Vec<_>>(),
             "configs": settings.configs.iter().map(|c| c.to_string()).collect::<Vec<_>>(),
             "regen": sc.power.regen.to_string(),
+            "gravity_m_s2": [sc.dynamics.gravity_in_base.x, sc.dynamics.gravity_in_base.y, sc.dynamics.gravity_in_base.z],
             "power_model": sc.power.describe(),
             "dt_s": sc.motion.dt,
             "on_joint_speed": format!("{:?}", sc.motion.policy),

@@ -38,7 +38,7 @@ pub fn run(args: &TraceArgs) -> CliResult {
         &args.motion,
         &args.placement,
         &args.cell,
-        args.power.regen,
+        &args.power,
     )?;
     let wobj = args.placement.wobj_in_base()?;
     let (summary, rows) = trace_rows(&scenario, args.placement.config()?, &wobj).map_err(|r| {
