@@ -105,6 +105,11 @@ pub fn load_setup(
     )?)
 }
 
+/// The robot with its drives and tool (default: the bundled tool), for the commands that need mass.
+pub fn load_payload_setup(robot: &RobotArgs, payload: &PayloadArgs) -> Result<RobotSetup, CliError> {
+    load_setup(robot, Some(payload), ToolChoice::Bundled, &payload.tool)
+}
+
 /// The path and how it is timed.
 #[derive(Args, Debug, Clone)]
 pub struct MotionArgs {
@@ -251,7 +256,7 @@ pub fn single_placement_scenario(
     cell: &CellArgs,
     power: &super::energy::PowerArgs,
 ) -> Result<ps_scan::Scenario, CliError> {
-    let setup = load_setup(robot, Some(payload), ToolChoice::Bundled, &payload.tool)?;
+    let setup = load_payload_setup(robot, payload)?;
     let mut path = motion.load_path()?;
     if let Some(s) = &placement.speed {
         path = path.with_speed(parse_speed(s)?);

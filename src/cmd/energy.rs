@@ -1,10 +1,9 @@
 //! `placement-scan energy`: torques, motor power and energy of a recorded joint trajectory.
 
-use super::common::{load_setup, CliError, CliResult, PayloadArgs, RobotArgs};
+use super::common::{load_payload_setup, CliError, CliResult, PayloadArgs, RobotArgs};
 use clap::Args;
 use ps_dynamics::export::{energy_columns, push_energy_fields};
 use ps_dynamics::{trajectory_energy, DynamicsModel, EnergySummary, JointTrajectory, PowerModel, Regen};
-use ps_model::ToolChoice;
 use ps_scan::export::write_csv;
 use std::path::{Path, PathBuf};
 
@@ -287,12 +286,7 @@ pub fn print_summary(s: &EnergySummary, power: &PowerModel) {
 }
 
 pub fn run(args: &EnergyArgs) -> CliResult {
-    let setup = load_setup(
-        &args.robot,
-        Some(&args.payload),
-        ToolChoice::Bundled,
-        &args.payload.tool,
-    )?;
+    let setup = load_payload_setup(&args.robot, &args.payload)?;
     let dof = setup.robot.dof();
     let traj = read_joint_csv(&args.joints_csv, dof)?;
     let mut model = DynamicsModel::new(&setup.robot, setup.tool.as_ref());

@@ -2,7 +2,7 @@
 //! job. Scans every placement on the grid, ranks the feasible ones by energy, writes the outputs.
 
 use super::common::{
-    collision_model, load_setup, parse_speed, CellArgs, CliError, CliResult, MotionArgs, PayloadArgs, RobotArgs,
+    collision_model, load_payload_setup, parse_speed, CellArgs, CliError, CliResult, MotionArgs, PayloadArgs, RobotArgs,
 };
 use super::energy::PowerArgs;
 use crate::units::{parse_angle_rad, parse_length_m, parse_list};
@@ -11,7 +11,6 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nalgebra::Vector3;
 use ps_kinematics::Config;
 use ps_model::io::write_atomically;
-use ps_model::ToolChoice;
 use ps_motion::Speed;
 use ps_scan::export::{trace_columns, trace_rows, write_csv};
 use ps_scan::grid::Grid;
@@ -190,12 +189,7 @@ pub fn run(args: &ScanArgs) -> CliResult {
             .build_global()
             .map_err(|e| CliError::usage(format!("--threads: {e}")))?;
     }
-    let setup = load_setup(
-        &args.robot,
-        Some(&args.payload),
-        ToolChoice::Bundled,
-        &args.payload.tool,
-    )?;
+    let setup = load_payload_setup(&args.robot, &args.payload)?;
     let dof = setup.robot.dof();
     let path = args.motion.load_path()?;
     let speeds: Vec<Speed> = match &args.speed {

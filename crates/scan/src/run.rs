@@ -115,25 +115,14 @@ fn evaluate(scenarios: &[Scenario], planners: &[Vec<MotionPlanner<'_>>], c: &Can
                         seconds[2] += (t2 - t1).as_secs_f64();
                         let s = scenario.energy(ws, |_, _, _| {});
                         seconds[3] += t2.elapsed().as_secs_f64();
-                        Verdict::Feasible(Feasible {
-                            config: planner.options.config,
-                            energy_j: s.energy_j,
-                            energy_axis_j: s.energy_axis_j,
-                            peak_power_w: s.peak_power_w,
-                            mean_power_w: s.mean_power_w,
-                            cycle_time_s: s.duration_s,
-                        })
+                        Verdict::Feasible(Feasible::from_summary(planner.options.config, s))
                     }
                 }
             }
         };
-        best = Some(match (best, v) {
-            (None, v) => v,
-            (Some(Verdict::Feasible(a)), Verdict::Feasible(b)) => {
-                Verdict::Feasible(if b.energy_j < a.energy_j { b } else { a })
-            }
-            (Some(Verdict::Rejected(_)), v @ Verdict::Feasible(_)) => v,
-            (Some(b), Verdict::Rejected(_)) => b,
+        best = Some(match best {
+            None => v,
+            Some(b) => b.better(v),
         });
     }
     Timed {

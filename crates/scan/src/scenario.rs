@@ -50,11 +50,12 @@ pub struct Feasible {
 }
 
 impl Feasible {
-    fn from_summary(config: Config, s: &EnergySummary) -> Feasible {
+    /// The result of a placement simulated in `config`.
+    pub fn from_summary(config: Config, s: EnergySummary) -> Feasible {
         Feasible {
             config,
             energy_j: s.energy_j,
-            energy_axis_j: s.energy_axis_j.clone(),
+            energy_axis_j: s.energy_axis_j,
             peak_power_w: s.peak_power_w,
             mean_power_w: s.mean_power_w,
             cycle_time_s: s.duration_s,
@@ -67,6 +68,20 @@ impl Feasible {
 pub enum Verdict {
     Feasible(Feasible),
     Rejected(Rejection),
+}
+
+impl Verdict {
+    /// Of two verdicts on the same placement (in two configurations), the one to keep: the
+    /// feasible one with less energy (ties: `self`), else the feasible one, else `self`'s rejection.
+    pub fn better(self, other: Verdict) -> Verdict {
+        match (self, other) {
+            (Verdict::Feasible(a), Verdict::Feasible(b)) => {
+                Verdict::Feasible(if b.energy_j < a.energy_j { b } else { a })
+            }
+            (Verdict::Rejected(_), v @ Verdict::Feasible(_)) => v,
+            (v, Verdict::Rejected(_)) => v,
+        }
+    }
 }
 
 /// The immutable description of one scan (or one placement): shared by all threads.
@@ -259,35 +274,5 @@ impl Scenario {
             each(k, &ws.motion, &ws.energy.out);
         }
         ws.energy.summary(&self.power)
-    }
-
-    /// Checks and simulates one placement in one configuration.
-    pub fn evaluate(&self, planner: &MotionPlanner<'_>, wobj_in_base: &Pose, ws: &mut Workspace) -> Verdict {
-        match self.check(planner, wobj_in_base, ws) {
-            Err(r) => Verdict::Rejected(r),
-            Ok(()) => Verdict::Feasible(Feasible::from_summary(
-                planner.options.config,
-                &self.energy(ws, |_, _, _| {}),
-            )),
-        }
-    }
-
-    /// Evaluates every configuration in `configs` and keeps the feasible one with the least
-    /// energy (ties: the first in the list); if none is feasible, the first configuration's
-    /// rejection.
-    pub fn evaluate_best(&self, planners: &[MotionPlanner<'_>], wobj_in_base: &Pose, ws: &mut Workspace) -> Verdict {
-        let mut best: Option<Verdict> = None;
-        for p in planners {
-            let v = self.evaluate(p, wobj_in_base, ws);
-            best = match (best, v) {
-                (None, v) => Some(v),
-                (Some(Verdict::Feasible(a)), Verdict::Feasible(b)) => {
-                    Some(Verdict::Feasible(if b.energy_j < a.energy_j { b } else { a }))
-                }
-                (Some(Verdict::Rejected(_)), v @ Verdict::Feasible(_)) => Some(v),
-                (Some(b), Verdict::Rejected(_)) => Some(b),
-            };
-        }
-        best.expect("at least one configuration")
     }
 }
