@@ -5,11 +5,13 @@
 //! Frames and units: joint torques are about the joint axes (N·m), gravity is a vector in the
 //! robot base frame (default 9.81 m/s² along -z), power in W, energy in J.
 
+pub mod aba;
 pub mod drive;
 pub mod energy;
 pub mod export;
 pub mod rnea;
 
+pub use aba::{aba, AbaData};
 pub use drive::{PowerModel, Regen};
 pub use energy::{
     central_differences, trajectory_energy, EnergySummary, EnergyWorkspace, JointTrajectory, SampleOutput,

@@ -276,3 +276,80 @@ fn finite_difference_derivatives_are_second_order_on_non_uniform_grids() {
         }
     }
 }
+
+/// The articulated-body algorithm (spatial algebra, an independent algorithm) inverts RNEA.
+#[test]
+fn aba_inverts_rnea() {
+    let (robot, tool) = bundled();
+    let model = DynamicsModel::new(&robot, Some(&tool));
+    let mut data = model.new_data();
+    let mut aba_data = AbaData::new(&model);
+    let mut rng = SmallRng::seed_from_u64(21);
+    let (mut tau, mut qdd_back) = (vec![0.0; 6], vec![0.0; 6]);
+    for _ in 0..1000 {
+        let (q, qd, qdd) = random_state(&mut rng, &robot);
+        rnea(&model, &mut data, &q, &qd, &qdd, &mut tau);
+        aba(&model, &mut aba_data, &q, &qd, &tau, &mut qdd_back);
+        for i in 0..6 {
+            assert!(
+                (qdd_back[i] - qdd[i]).abs() < 1e-9 * (1.0 + qdd[i].abs()),
+                "axis {i}: {} vs {}",
+                qdd_back[i],
+                qdd[i]
+            );
+        }
+    }
+}
+
+/// Forward simulation: integrating ABA (RK4) under the torques RNEA computed for a smooth
+/// trajectory reproduces that trajectory.
+#[test]
+fn forward_simulation_under_rnea_torques_reproduces_the_trajectory() {
+    let (robot, tool) = bundled();
+    let model = DynamicsModel::new(&robot, Some(&tool));
+    let mut data = model.new_data();
+    let mut aba_data = AbaData::new(&model);
+    let reference = |t: f64| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut q = vec![0.0; 6];
+        let mut qd = vec![0.0; 6];
+        let mut qdd = vec![0.0; 6];
+        for i in 0..6 {
+            let (a, b, w, p) = (0.1 * i as f64, 0.4, 1.0 + 0.3 * i as f64, 0.2 * i as f64);
+            q[i] = a + b * (w * t + p).sin();
+            qd[i] = b * w * (w * t + p).cos();
+            qdd[i] = -b * w * w * (w * t + p).sin();
+        }
+        (q, qd, qdd)
+    };
+    let mut accel = |t: f64, q: &[f64], qd: &[f64]| -> Vec<f64> {
+        let (rq, rqd, rqdd) = reference(t);
+        let mut tau = vec![0.0; 6];
+        rnea(&model, &mut data, &rq, &rqd, &rqdd, &mut tau);
+        let mut out = vec![0.0; 6];
+        aba(&model, &mut aba_data, q, qd, &tau, &mut out);
+        out
+    };
+    let (mut q, mut qd, _) = reference(0.0);
+    let h = 1e-3;
+    let axpy = |x: &[f64], a: f64, y: &[f64]| x.iter().zip(y).map(|(x, y)| x + a * y).collect::<Vec<f64>>();
+    for k in 0..1000 {
+        let t = k as f64 * h;
+        let k1v = accel(t, &q, &qd);
+        let k1x = qd.clone();
+        let k2x = axpy(&qd, 0.5 * h, &k1v);
+        let k2v = accel(t + 0.5 * h, &axpy(&q, 0.5 * h, &k1x), &k2x);
+        let k3x = axpy(&qd, 0.5 * h, &k2v);
+        let k3v = accel(t + 0.5 * h, &axpy(&q, 0.5 * h, &k2x), &k3x);
+        let k4x = axpy(&qd, h, &k3v);
+        let k4v = accel(t + h, &axpy(&q, h, &k3x), &k4x);
+        for i in 0..6 {
+            q[i] += h / 6.0 * (k1x[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i]);
+            qd[i] += h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
+        }
+    }
+    let (rq, rqd, _) = reference(1.0);
+    for i in 0..6 {
+        assert!((q[i] - rq[i]).abs() < 1e-8, "axis {i}: q {} vs {}", q[i], rq[i]);
+        assert!((qd[i] - rqd[i]).abs() < 1e-7, "axis {i}: qd {} vs {}", qd[i], rqd[i]);
+    }
+}
