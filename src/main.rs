@@ -58,7 +58,8 @@ fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // `placement-scan ROBOT.urdf ...` is `placement-scan scan ROBOT.urdf ...`.
     if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
-        if !first.starts_with('-') && !SUBCOMMANDS.contains(&first) {
+        let global_flag = matches!(first, "-h" | "--help" | "-V" | "--version");
+        if !global_flag && !SUBCOMMANDS.contains(&first) {
             args.insert(1, "scan".into());
         }
     }
