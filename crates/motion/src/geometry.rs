@@ -145,7 +145,7 @@ impl GeometricPath {
     /// Index of the piece containing `s`.
     #[inline]
     pub fn piece_at(&self, s: f64) -> usize {
-        match self.start_s.binary_search_by(|v| v.partial_cmp(&s).unwrap()) {
+        match self.start_s.binary_search_by(|v| v.total_cmp(&s)) {
             Ok(i) => i,
             Err(i) => i.saturating_sub(1),
         }
