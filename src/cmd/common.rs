@@ -126,6 +126,9 @@ pub struct MotionArgs {
     /// TCP acceleration limit along the path (m/s²).
     #[arg(long = "tcp-acc", default_value_t = 5.0, value_name = "M_S2")]
     pub tcp_acc: f64,
+    /// TCP jerk limit on the ramps to and from stops (m/s³; `inf` for trapezoidal ramps).
+    #[arg(long = "tcp-jerk", default_value_t = 50.0, value_name = "M_S3")]
+    pub tcp_jerk: f64,
 }
 
 impl MotionArgs {
@@ -144,10 +147,14 @@ impl MotionArgs {
         if !(self.tcp_acc.is_finite() && self.tcp_acc > 0.0) {
             return Err(CliError::usage("--tcp-acc must be a positive number of m/s²"));
         }
+        if self.tcp_jerk.is_nan() || self.tcp_jerk <= 0.0 {
+            return Err(CliError::usage("--tcp-jerk must be a positive number of m/s³ (or inf)"));
+        }
         Ok(ps_motion::MotionOptions {
             dt,
             policy: self.on_joint_speed,
             tcp_acceleration_m_s2: self.tcp_acc,
+            tcp_jerk_m_s3: self.tcp_jerk,
             config,
             ..Default::default()
         })

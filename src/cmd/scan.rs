@@ -446,6 +446,7 @@ fn write_outputs(
             "dt_s": sc.motion.dt,
             "on_joint_speed": format!("{:?}", sc.motion.policy),
             "tcp_acceleration_m_s2": sc.motion.tcp_acceleration_m_s2,
+            "tcp_jerk_m_s3": if sc.motion.tcp_jerk_m_s3.is_finite() { json!(sc.motion.tcp_jerk_m_s3) } else { json!("inf") },
             "clearance_m": sc.collision.clearance,
             "quick_check_points": sc.quick_points,
             "capsule": {"radius_m": sc.capsule.radius, "z_low_m": sc.capsule.z_low, "z_high_m": sc.capsule.z_high},

@@ -6,6 +6,7 @@
 
 pub mod geometry;
 pub mod path;
+pub mod scurve;
 pub mod timing;
 
 pub use geometry::GeometricPath;

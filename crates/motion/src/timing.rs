@@ -13,7 +13,9 @@
 //! 4. Time follows from constant `s̈` per grid step; samples at `k·dt` (plus the exact end) get
 //!    `s, ṡ, s̈`, IK, and joint velocities and accelerations by central differences in time.
 //!
-//! TCP jerk is not limited: ramps are acceleration-limited (trapezoidal in time).
+//! TCP jerk is limited on the ramps to and from stops: near every stop `ṡ` stays under the
+//! S-curve from rest to the programmed speed ([`crate::scurve`]). Where joint limits or a change
+//! of programmed speed cut in, the transition is acceleration-limited only.
 
 use crate::geometry::GeometricPath;
 use ps_dynamics::central_differences;
@@ -60,6 +62,9 @@ impl JointLimits {
     }
 }
 
+/// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
+const RAMP_NODE_TIME: f64 = 0.004;
+
 /// Without drive data, a joint reaches its full speed in this time (s).
 pub const DEFAULT_ACCELERATION_TIME: f64 = 0.25;
 
@@ -72,6 +77,8 @@ pub struct MotionOptions {
     pub path_step_m: f64,
     /// TCP acceleration limit along the path (m/s²).
     pub tcp_acceleration_m_s2: f64,
+    /// TCP jerk limit on the ramps to and from stops (m/s³); infinite for none.
+    pub tcp_jerk_m_s3: f64,
     pub policy: SpeedPolicy,
     pub config: Config,
     /// Timing plans against this fraction of the joint limits, so that the sampled trajectory
@@ -87,6 +94,7 @@ impl Default for MotionOptions {
             dt: 0.004,
             path_step_m: 0.002,
             tcp_acceleration_m_s2: 5.0,
+            tcp_jerk_m_s3: 50.0,
             policy: SpeedPolicy::SlowDown,
             config: Config::DEFAULT,
             limit_margin: 0.98,
@@ -242,6 +250,11 @@ pub struct MotionPlanner<'a> {
     /// Inverse of the TCP in the flange frame.
     pub flange_in_tcp: Pose,
     pub options: MotionOptions,
+    /// The timing grid (placement-independent): path positions, stretch ranges between stops,
+    /// and the jerk-limited ramp bound on ṡ² at every node.
+    grid_s: Vec<f64>,
+    stretches: Vec<(usize, usize)>,
+    ramp_xlim: Vec<f64>,
 }
 
 impl<'a> MotionPlanner<'a> {
@@ -252,12 +265,60 @@ impl<'a> MotionPlanner<'a> {
         tcp_in_flange: &Pose,
         options: MotionOptions,
     ) -> Self {
+        let mut grid_s = Vec::new();
+        let mut stretches = Vec::new();
+        let stops = &path.stops;
+        let jerk = options.tcp_jerk_m_s3;
+        for w in 0..stops.len() - 1 {
+            let (a, b) = (stops[w], stops[w + 1]);
+            let len = b - a;
+            // Near each stop the S-curve starts with s = j t³ / 6: nodes every RAMP_NODE_TIME
+            // of it resolve the jerk phase, until they are as far apart as the regular step.
+            let mut near = vec![0.0];
+            if jerk.is_finite() {
+                for i in 1.. {
+                    let d = jerk * (i as f64 * RAMP_NODE_TIME).powi(3) / 6.0;
+                    if d - near[near.len() - 1] >= options.path_step_m || d >= 0.25 * len {
+                        break;
+                    }
+                    near.push(d);
+                }
+            }
+            let edge = near[near.len() - 1];
+            let steps = ((len - 2.0 * edge) / options.path_step_m).ceil().max(2.0) as usize;
+            // Each stretch has its own first node, so a stop appears twice (end of one stretch,
+            // start of the next) and each side keeps its own path derivatives.
+            let first = grid_s.len();
+            grid_s.extend(near.iter().map(|d| a + d));
+            for k in 1..steps {
+                grid_s.push(a + edge + (len - 2.0 * edge) * k as f64 / steps as f64);
+            }
+            grid_s.extend(near.iter().rev().map(|d| b - d));
+            stretches.push((first, grid_s.len() - 1));
+        }
+        // Jerk-limited ramps: near each stop, ṡ stays under the S-curve from rest to the
+        // programmed speed of the piece (distance to the stop on either side).
+        let mut ramp_xlim = vec![f64::INFINITY; grid_s.len()];
+        let acc = options.tcp_acceleration_m_s2;
+        if jerk.is_finite() {
+            for &(a, b) in &stretches {
+                for j in a..=b {
+                    let v = path.speed_limit_at(grid_s[j]);
+                    let d = (grid_s[j] - grid_s[a]).min(grid_s[b] - grid_s[j]);
+                    let r = crate::scurve::ramp_speed(d, v, acc, jerk);
+                    ramp_xlim[j] = r * r;
+                }
+            }
+        }
         MotionPlanner {
             path,
             ik,
             limits,
             flange_in_tcp: tcp_in_flange.inverse(),
             options,
+            grid_s,
+            stretches,
+            ramp_xlim,
         }
     }
 
@@ -321,19 +382,9 @@ impl<'a> MotionPlanner<'a> {
         let dof = ws.dof;
         let o = &self.options;
         ws.grid_s.clear();
+        ws.grid_s.extend_from_slice(&self.grid_s);
         ws.grid_stops.clear();
-        let stops = &self.path.stops;
-        for w in 0..stops.len() - 1 {
-            let (a, b) = (stops[w], stops[w + 1]);
-            let steps = ((b - a) / o.path_step_m).ceil().max(2.0) as usize;
-            // Each stretch has its own first node, so a stop appears twice (end of one stretch,
-            // start of the next) and each side keeps its own path derivatives.
-            let first = ws.grid_s.len();
-            for k in 0..=steps {
-                ws.grid_s.push(a + (b - a) * k as f64 / steps as f64);
-            }
-            ws.grid_stops.push((first, ws.grid_s.len() - 1));
-        }
+        ws.grid_stops.extend_from_slice(&self.stretches);
         let m = ws.grid_s.len();
         ws.grid_q.resize(m * dof, 0.0);
         ws.tmp.clear();
@@ -424,6 +475,7 @@ impl<'a> MotionPlanner<'a> {
                     }
                 }
             }
+            x = x.min(self.ramp_xlim[j]);
             if !x.is_finite() {
                 // vmax with no joint moving along the path: bounded by acceleration below.
                 x = 1e6;
@@ -515,7 +567,7 @@ impl<'a> MotionPlanner<'a> {
             let s = (s0 + v0 * tau + 0.5 * a * tau * tau).clamp(s0, s1);
             ws.t.push(t);
             ws.s.push(s);
-            ws.sd.push((v0 + a * tau).max(0.0));
+            ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
             // Seed: the previous sample (the first from the grid's first node).
             let (seed, q) = ws.tmp.split_at_mut(dof);
             if k == 0 {

@@ -300,3 +300,43 @@ fn speeds_and_zones_parse() {
     assert_eq!(Zone::parse("fine").unwrap(), Zone::Fine);
     let _ = Pose::IDENTITY;
 }
+
+fn max_tcp_jerk(ws: &MotionWorkspace) -> f64 {
+    let n = ws.samples();
+    let h = |k: usize| ws.t[k + 1] - ws.t[k - 1];
+    let acc: Vec<f64> = (1..n - 1).map(|k| (ws.sd[k + 1] - ws.sd[k - 1]) / h(k)).collect();
+    (1..acc.len() - 1)
+        .map(|i| ((acc[i + 1] - acc[i - 1]) / h(i + 1)).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn ramps_to_and_from_stops_are_jerk_limited() {
+    let s = setup();
+    let spec = PathSpec::bundled_iso_cube().with_speed(Speed::Tcp(0.5));
+    // Gentle TCP limits, so that no joint acceleration limit cuts into the ramps (where one does,
+    // the transition is acceleration-limited only, as documented).
+    let gentle = MotionOptions {
+        tcp_acceleration_m_s2: 2.0,
+        tcp_jerk_m_s3: 20.0,
+        ..Default::default()
+    };
+    let (_, limited) = plan(&s, &spec, gentle.clone(), AT).unwrap();
+    let (_, unlimited) = plan(
+        &s,
+        &spec,
+        MotionOptions {
+            tcp_jerk_m_s3: f64::INFINITY,
+            ..gentle
+        },
+        AT,
+    )
+    .unwrap();
+    let (jl, ju) = (max_tcp_jerk(&limited), max_tcp_jerk(&unlimited));
+    // Sampled at 4 ms from a profile with piecewise-constant acceleration between timing nodes:
+    // allow 60 % for the discretisation of the numerical third derivative.
+    assert!(jl <= 1.6 * 20.0, "jerk-limited profile reaches {jl} m/s³");
+    assert!(ju > 5.0 * 20.0, "the trapezoidal profile has jerk {ju} m/s³");
+    // The S-curve ramps take longer than the trapezoidal ones.
+    assert!(limited.cycle_time() > unlimited.cycle_time());
+}
