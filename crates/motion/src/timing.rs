@@ -11,7 +11,8 @@
 //! 3. Forward pass from each stop with the largest feasible `s̈`, backward pass from the next stop
 //!    with the largest feasible deceleration; the profile is the minimum.
 //! 4. Time follows from constant `s̈` per grid step; samples at `k·dt` (plus the exact end) get
-//!    `s, ṡ, s̈`, IK, and joint velocities and accelerations by central differences in time.
+//!    `s, ṡ`, joint values by cubic Hermite interpolation between the IK-solved grid nodes, and
+//!    joint velocities and accelerations by central differences in time.
 //!
 //! TCP jerk is limited on the ramps to and from stops: near every stop `ṡ` stays under the
 //! S-curve from rest to the programmed speed ([`crate::scurve`]). Where joint limits or a change
@@ -568,16 +569,25 @@ impl<'a> MotionPlanner<'a> {
             ws.t.push(t);
             ws.s.push(s);
             ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
-            // Seed: the previous sample (the first from the grid's first node).
-            let (seed, q) = ws.tmp.split_at_mut(dof);
-            if k == 0 {
-                seed.copy_from_slice(&ws.grid_q[..dof]);
-            } else {
-                seed.copy_from_slice(&ws.q[(k - 1) * dof..k * dof]);
+            // Joint values between two IK-solved grid nodes: cubic Hermite in s from the nodes'
+            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 2 mm).
+            let hs = s1 - s0;
+            let u = if hs > 0.0 { (s - s0) / hs } else { 0.0 };
+            let (u2, u3) = (u * u, u * u * u);
+            let (h00, h10, h01, h11) = (
+                2.0 * u3 - 3.0 * u2 + 1.0,
+                u3 - 2.0 * u2 + u,
+                -2.0 * u3 + 3.0 * u2,
+                u3 - u2,
+            );
+            for i in 0..dof {
+                let (a0, a1) = (j * dof + i, (j + 1) * dof + i);
+                ws.q.push(
+                    h00 * ws.grid_q[a0] + h10 * hs * ws.grid_dq[a0] + h01 * ws.grid_q[a1] + h11 * hs * ws.grid_dq[a1],
+                );
             }
-            self.solve_at(wobj_in_base, s, k, seed, true, q)?;
-            ws.q.extend_from_slice(q);
         }
+        let _ = wobj_in_base;
         let m = ws.t.len();
         ws.qd.resize(m * dof, 0.0);
         ws.qdd.resize(m * dof, 0.0);
