@@ -60,6 +60,23 @@ fn tcp_positions(s: &Setup, ws: &MotionWorkspace) -> Vec<Vector3<f64>> {
         .collect()
 }
 
+/// The programmed corners of `spec` placed with the work object at `at`.
+fn corners_in_base(spec: &PathSpec, at: [f64; 3]) -> Vec<Vector3<f64>> {
+    let wobj = work_object_pose(at, 0.0);
+    spec.targets
+        .iter()
+        .map(|t| wobj.transform_point(&t.tcp_in_wobj.translation))
+        .collect()
+}
+
+/// Distance from `p` to the programmed polyline.
+fn distance_to_path(p: &Vector3<f64>, corners: &[Vector3<f64>]) -> f64 {
+    corners
+        .windows(2)
+        .map(|w| distance_to_segment(p, &w[0], &w[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn distance_to_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     let ab = b - a;
     let t = ((p - a).dot(&ab) / ab.dot(&ab)).clamp(0.0, 1.0);
@@ -100,18 +117,10 @@ fn sampled_tcp_stays_on_the_path_and_holds_the_programmed_speed() {
     let s = setup();
     let spec = PathSpec::bundled_iso_cube().with_speed(Speed::Tcp(0.5));
     let (path, ws) = plan(&s, &spec, MotionOptions::default(), AT).unwrap();
-    let wobj = work_object_pose(AT, 0.0);
-    let corners: Vec<Vector3<f64>> = spec
-        .targets
-        .iter()
-        .map(|t| wobj.transform_point(&t.tcp_in_wobj.translation))
-        .collect();
+    let corners = corners_in_base(&spec, AT);
     let tcp = tcp_positions(&s, &ws);
     for p in &tcp {
-        let d = corners
-            .windows(2)
-            .map(|w| distance_to_segment(p, &w[0], &w[1]))
-            .fold(f64::INFINITY, f64::min);
+        let d = distance_to_path(p, &corners);
         assert!(d < 1e-6, "TCP {d:.3e} m off the path");
     }
     // Constant-speed stretches: the speed from positions equals the programmed 0.5 m/s.
@@ -160,19 +169,11 @@ rpy_deg = [0.0, 180.0, 0.0]
     let spec = PathSpec::from_toml(Path::new("test.toml"), text).unwrap();
     let at = [0.75, -0.15, 0.4];
     let (path, ws) = plan(&s, &spec, MotionOptions::default(), at).unwrap();
-    let wobj = work_object_pose(at, 0.0);
-    let corners: Vec<Vector3<f64>> = spec
-        .targets
-        .iter()
-        .map(|t| wobj.transform_point(&t.tcp_in_wobj.translation))
-        .collect();
+    let corners = corners_in_base(&spec, at);
     let tcp = tcp_positions(&s, &ws);
     let mut in_blend = 0;
     for (k, p) in tcp.iter().enumerate() {
-        let d = corners
-            .windows(2)
-            .map(|w| distance_to_segment(p, &w[0], &w[1]))
-            .fold(f64::INFINITY, f64::min);
+        let d = distance_to_path(p, &corners);
         if path.in_blend(ws.s[k]) {
             in_blend += 1;
             let near = corners.iter().map(|c| (p - c).norm()).fold(f64::INFINITY, f64::min);
