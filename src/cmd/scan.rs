@@ -460,7 +460,7 @@ fn write_outputs(
             "full": {"entered": stats.full.entered, "passed": stats.full.passed},
             "simulated": stats.energy.passed,
         },
-        "rejections": stats.reasons.iter().filter(|(_, &n)| n > 0).map(|((stage, code), n)| json!({"stage": stage, "reason": code, "count": n})).collect::<Vec<_>>(),
+        "rejections": stats.reasons.iter().filter(|(_, &n)| n > 0).map(|((stage, code), n)| json!({"stage": stage.name(), "reason": code, "count": n})).collect::<Vec<_>>(),
         "time_s": {"capsule_cpu": stats.capsule.cpu_s, "quick_cpu": stats.quick.cpu_s, "full_cpu": stats.full.cpu_s, "energy_cpu": stats.energy.cpu_s, "wall": stats.wall_s},
         "throughput_per_s": {
             "note": "candidates entering the stage per second of its CPU time divided by the thread count",

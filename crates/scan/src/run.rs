@@ -67,8 +67,8 @@ pub struct ScanStats {
     pub quick: StageStats,
     pub full: StageStats,
     pub energy: StageStats,
-    /// Rejections per (stage, reason code).
-    pub reasons: BTreeMap<(String, String), u64>,
+    /// Rejections per (stage, reason code), in pipeline order.
+    pub reasons: BTreeMap<(Stage, &'static str), u64>,
     pub wall_s: f64,
     pub threads: usize,
     /// CPU time (s) of the whole pipeline (quick, full, energy) on the feasible placements only.
@@ -166,10 +166,9 @@ pub fn run_scan(
     };
     stats.capsule.entered = stats.candidates;
     stats.capsule.passed = to_evaluate;
-    stats.reasons.insert(
-        ("capsule".into(), "outside_capsule".into()),
-        stats.candidates - to_evaluate,
-    );
+    stats
+        .reasons
+        .insert((Stage::Capsule, "outside_capsule"), stats.candidates - to_evaluate);
     let mut feasible = Vec::new();
     let mut chunk: Vec<Candidate> = Vec::with_capacity(settings.chunk);
     let mut evaluated = 0u64;
@@ -210,10 +209,7 @@ pub fn run_scan(
                         stats.quick.passed += 1;
                         stats.full.entered += 1;
                     }
-                    *stats
-                        .reasons
-                        .entry((stage.name().into(), code.to_string()))
-                        .or_insert(0) += 1;
+                    *stats.reasons.entry((*stage, code)).or_insert(0) += 1;
                     rejected(&t.row)?;
                 }
                 Verdict::Feasible(_) => {
