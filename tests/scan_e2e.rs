@@ -175,3 +175,25 @@ fn bad_scan_inputs_fail_cleanly() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("no feasible placement"));
 }
+
+#[test]
+fn every_configuration_finds_at_least_as_many_placements() {
+    let dir = tempfile::tempdir().unwrap();
+    let one = scan(&dir.path().join("default"), &[]);
+    let all = scan(&dir.path().join("all"), &["--config", "all"]);
+    let (n1, n8) = (
+        one["counts"]["simulated"].as_u64().unwrap(),
+        all["counts"]["simulated"].as_u64().unwrap(),
+    );
+    assert!(n8 > n1, "{n8} vs {n1}");
+    // Keeping the least energy per placement can only lower the best energy.
+    let e = |s: &serde_json::Value| s["per_speed"][0]["best"]["energy_j"].as_f64().unwrap();
+    assert!(e(&all) <= e(&one));
+    let (_, rows) = records(&dir.path().join("all/placements.csv"));
+    let configs: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| &r[6] == "feasible")
+        .map(|r| r.get(8).unwrap())
+        .collect();
+    assert!(configs.len() > 1, "{configs:?}");
+}
