@@ -14,11 +14,11 @@ use ps_model::io::write_atomically;
 use ps_motion::Speed;
 use ps_scan::export::{trace_columns, trace_rows, write_csv};
 use ps_scan::grid::Grid;
-use ps_scan::run::{rank, run_scan, write_rows, ScanRow, ScanSettings, ScanStats};
+use ps_scan::run::{rank, run_scan, write_rows, Ranked, ScanRow, ScanSettings, ScanStats};
 use ps_scan::{Scenario, Verdict};
 use serde_json::json;
 use sha2::{Digest, Sha256};
-use std::io::{BufRead, IsTerminal, Write};
+use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -237,10 +237,11 @@ pub fn run(args: &ScanArgs) -> CliResult {
         chunk: 4096,
     };
 
-    // Rejected rows stream to a temporary file in candidate order.
-    let rejected_tmp = args
-        .out
-        .join(format!(".placements.rejected.{}.tmp", std::process::id()));
+    // Rows stream to two temporary files in candidate order: rejected rows are copied as they are
+    // at the end; feasible rows are copied in energy order, found through their `Ranked` entry.
+    let pid = std::process::id();
+    let rejected_tmp = args.out.join(format!(".placements.rejected.{pid}.tmp"));
+    let feasible_tmp = args.out.join(format!(".placements.feasible.{pid}.tmp"));
     let io_err = |e: std::io::Error, p: &Path| {
         CliError::from(ps_model::InputError::new(
             p,
@@ -249,8 +250,15 @@ pub fn run(args: &ScanArgs) -> CliResult {
             "check free disk space and permissions",
         ))
     };
-    let mut rejected_w =
-        std::io::BufWriter::new(std::fs::File::create(&rejected_tmp).map_err(|e| io_err(e, &rejected_tmp))?);
+    let create = |p: &Path| {
+        std::fs::File::create(p)
+            .map(std::io::BufWriter::new)
+            .map_err(|e| io_err(e, p))
+    };
+    let (mut rejected_w, mut feasible_w) = (create(&rejected_tmp)?, create(&feasible_tmp)?);
+    let mut ranked: Vec<Ranked> = Vec::new();
+    let mut feasible_bytes = 0u64;
+    let mut line = Vec::new();
     let b = bars(args.quiet);
     b.grid.set_length(settings.grid.len());
     let progress = |p: ps_scan::run::Progress| {
@@ -263,34 +271,65 @@ pub fn run(args: &ScanArgs) -> CliResult {
         &scenarios,
         &settings,
         |row| {
-            let f = row_fields(row, &scenarios, dof);
-            write_rows(&mut rejected_w, &[f])
+            let fields = row_fields(row, &scenarios, dof);
+            match &row.verdict {
+                Verdict::Rejected(_) => write_rows(&mut rejected_w, &[fields]),
+                Verdict::Feasible(f) => {
+                    line.clear();
+                    write_rows(&mut line, &[fields])?;
+                    feasible_w.write_all(&line)?;
+                    let c = &row.candidate;
+                    ranked.push(Ranked {
+                        energy_j: f.energy_j,
+                        index: c.index,
+                        position: c.position,
+                        yaw_rad: c.yaw_rad,
+                        speed: c.speed,
+                        config: f.config,
+                        row_offset: feasible_bytes,
+                        row_len: line.len() as u32,
+                    });
+                    feasible_bytes += line.len() as u64;
+                    Ok(())
+                }
+            }
         },
         &progress,
     );
     b.grid.finish();
     b.eval.finish();
     let _ = b.multi.clear();
-    let (mut feasible, stats) = match result {
-        Ok(x) => x,
-        Err(e) => {
-            let _ = std::fs::remove_file(&rejected_tmp);
-            return Err(io_err(e, &rejected_tmp));
+    let finished = result.and_then(|stats| {
+        rejected_w.flush()?;
+        feasible_w.flush()?;
+        Ok(stats)
+    });
+    drop((rejected_w, feasible_w));
+    let outcome = match finished {
+        Err(e) => Err(io_err(e, &args.out)),
+        Ok(stats) => {
+            rank(&mut ranked);
+            write_outputs(
+                args,
+                &scenarios,
+                &settings,
+                &ranked,
+                &stats,
+                &feasible_tmp,
+                &rejected_tmp,
+                dof,
+            )
         }
     };
-    rejected_w.flush().map_err(|e| io_err(e, &rejected_tmp))?;
-    drop(rejected_w);
-    rank(&mut feasible);
-
-    let outcome = write_outputs(args, &scenarios, &settings, &feasible, &stats, &rejected_tmp, dof);
     let _ = std::fs::remove_file(&rejected_tmp);
+    let _ = std::fs::remove_file(&feasible_tmp);
     let summary = outcome?;
     if args.json {
         println!("{summary}");
     } else if !args.quiet {
         print_human(&summary, &args.out);
     }
-    if feasible.is_empty() {
+    if ranked.is_empty() {
         return Err(CliError::negative(
             "no feasible placement on this grid: see placements.csv for the reasons",
         ));
@@ -298,83 +337,95 @@ pub fn run(args: &ScanArgs) -> CliResult {
     Ok(())
 }
 
-fn feasible_of(r: &ScanRow) -> &ps_scan::Feasible {
-    match &r.verdict {
-        Verdict::Feasible(f) => f,
-        Verdict::Rejected(_) => unreachable!("only feasible rows are ranked"),
-    }
-}
-
-fn placement_json(r: &ScanRow) -> serde_json::Value {
-    let f = feasible_of(r);
-    let c = &r.candidate;
+fn placement_json(r: &Ranked, trace: &ps_dynamics::EnergySummary) -> serde_json::Value {
     json!({
-        "index": c.index, "x": c.position.x, "y": c.position.y, "z": c.position.z,
-        "yaw_deg": c.yaw_rad.to_degrees(), "config": f.config.to_string(),
-        "energy_j": f.energy_j, "peak_power_w": f.peak_power_w, "cycle_time_s": f.cycle_time_s,
+        "index": r.index, "x": r.position.x, "y": r.position.y, "z": r.position.z,
+        "yaw_deg": r.yaw_rad.to_degrees(), "config": r.config.to_string(),
+        "energy_j": r.energy_j, "peak_power_w": trace.peak_power_w, "cycle_time_s": trace.duration_s,
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_outputs(
     args: &ScanArgs,
     scenarios: &[Scenario],
     settings: &ScanSettings,
-    feasible: &[ScanRow],
+    ranked: &[Ranked],
     stats: &ScanStats,
+    feasible_tmp: &Path,
     rejected_tmp: &Path,
     dof: usize,
 ) -> Result<serde_json::Value, CliError> {
     let out = &args.out;
-    // placements.csv: feasible by energy, then rejected in candidate order.
+    // placements.csv: feasible by energy (rows copied from their temporary file), then rejected
+    // in candidate order.
     write_atomically(&out.join("placements.csv"), |w| {
         let mut c = csv::Writer::from_writer(&mut *w);
         c.write_record(placements_header(dof))?;
-        for r in feasible {
-            c.write_record(row_fields(r, scenarios, dof))?;
-        }
         c.flush()?;
         drop(c);
-        let f = std::fs::File::open(rejected_tmp)?;
-        for line in std::io::BufReader::new(f).lines() {
-            writeln!(w, "{}", line?)?;
+        let mut f = std::fs::File::open(feasible_tmp)?;
+        let mut buf = Vec::new();
+        for r in ranked {
+            buf.resize(r.row_len as usize, 0);
+            f.seek(SeekFrom::Start(r.row_offset))?;
+            f.read_exact(&mut buf)?;
+            w.write_all(&buf)?;
         }
+        std::io::copy(&mut std::fs::File::open(rejected_tmp)?, w)?;
         Ok(())
     })?;
-    // heatmap.csv and best/worst per speed.
+    // heatmap.csv (streamed) and best/worst per speed.
+    let labels: Vec<String> = scenarios
+        .iter()
+        .map(|sc| speed_label(&sc.path_spec.targets[1].speed))
+        .collect();
+    let best_energy: Vec<f64> = (0..scenarios.len())
+        .map(|si| {
+            ranked
+                .iter()
+                .find(|r| r.speed == si)
+                .map(|r| r.energy_j)
+                .unwrap_or(f64::NAN)
+        })
+        .collect();
+    write_atomically(&out.join("heatmap.csv"), |w| {
+        let mut c = csv::Writer::from_writer(w);
+        c.write_record(["x", "y", "z", "yaw_deg", "speed", "energy_j", "energy_rel"])?;
+        for r in ranked {
+            c.write_record([
+                format!("{}", r.position.x),
+                format!("{}", r.position.y),
+                format!("{}", r.position.z),
+                format!("{}", r.yaw_rad.to_degrees()),
+                labels[r.speed].clone(),
+                format!("{}", r.energy_j),
+                format!("{}", r.energy_j / best_energy[r.speed]),
+            ])?;
+        }
+        c.flush()
+    })?;
     let mut per_speed = Vec::new();
-    let mut heat_rows = Vec::new();
     for (si, sc) in scenarios.iter().enumerate() {
-        let label = speed_label(&sc.path_spec.targets[1].speed);
-        let rows: Vec<&ScanRow> = feasible.iter().filter(|r| r.candidate.speed == si).collect();
-        let Some(best) = rows.first() else {
+        let label = &labels[si];
+        let count = ranked.iter().filter(|r| r.speed == si).count();
+        let (Some(best), Some(worst)) = (
+            ranked.iter().find(|r| r.speed == si),
+            ranked.iter().rev().find(|r| r.speed == si),
+        ) else {
             per_speed.push(json!({"speed": label, "feasible": 0}));
             continue;
         };
-        let worst = rows.last().expect("non-empty");
-        let (eb, ew) = (feasible_of(best).energy_j, feasible_of(worst).energy_j);
-        for r in &rows {
-            let c = &r.candidate;
-            let e = feasible_of(r).energy_j;
-            heat_rows.push(vec![
-                format!("{}", c.position.x),
-                format!("{}", c.position.y),
-                format!("{}", c.position.z),
-                format!("{}", c.yaw_rad.to_degrees()),
-                label.clone(),
-                format!("{e}"),
-                format!("{}", e / eb),
-            ]);
-        }
         let suffix = if scenarios.len() > 1 {
             format!("_{label}")
         } else {
             String::new()
         };
         let mut traces = serde_json::Map::new();
+        let mut placements = serde_json::Map::new();
         for (name, r) in [("best", best), ("worst", worst)] {
-            let c = &r.candidate;
-            let wobj = ps_motion::work_object_pose([c.position.x, c.position.y, c.position.z], c.yaw_rad);
-            let (summary, rows) = trace_rows(sc, feasible_of(r).config, &wobj).map_err(|rj| {
+            let wobj = ps_motion::work_object_pose([r.position.x, r.position.y, r.position.z], r.yaw_rad);
+            let (summary, rows) = trace_rows(sc, r.config, &wobj).map_err(|rj| {
                 CliError::usage(format!(
                     "internal: the {name} placement failed on re-simulation: {}",
                     rj.detail
@@ -383,21 +434,17 @@ fn write_outputs(
             let file = format!("{name}_trace{suffix}.csv");
             write_csv(&out.join(&file), &trace_columns(dof), &rows)?;
             traces.insert(name.to_string(), json!({"file": file, "energy_j": summary.energy_j}));
+            placements.insert(name.to_string(), placement_json(r, &summary));
         }
         per_speed.push(json!({
             "speed": label,
-            "feasible": rows.len(),
-            "best": placement_json(best),
-            "worst": placement_json(worst),
-            "spread_percent": (ew - eb) / eb * 100.0,
+            "feasible": count,
+            "best": placements["best"],
+            "worst": placements["worst"],
+            "spread_percent": (worst.energy_j - best.energy_j) / best.energy_j * 100.0,
             "traces": traces,
         }));
     }
-    let heat_header: Vec<String> = ["x", "y", "z", "yaw_deg", "speed", "energy_j", "energy_rel"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    write_csv(&out.join("heatmap.csv"), &heat_header, &heat_rows)?;
 
     let sc = &scenarios[0];
     let threads = stats.threads as f64;

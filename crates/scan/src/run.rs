@@ -3,8 +3,9 @@
 //!
 //! Determinism: candidates are generated in a fixed order and evaluated independently (each on
 //! its thread's own scratch), chunk results are collected in candidate order, and everything
-//! written is a function of the candidate alone. Memory: only the current chunk and the feasible
-//! placements are held; rejected rows stream to a temporary file in candidate order.
+//! written is a function of the candidate alone. Memory: only the current chunk is held; rows go
+//! to the caller as they are decided (the CLI streams them to temporary files and keeps a compact
+//! [`Ranked`] entry per feasible placement for sorting).
 
 use crate::grid::Grid;
 use crate::scenario::{Feasible, Rejection, Scenario, Stage, Verdict, Workspace};
@@ -134,14 +135,14 @@ fn evaluate(scenarios: &[Scenario], planners: &[Vec<MotionPlanner<'_>>], c: &Can
     }
 }
 
-/// Runs the scan; `rejected` receives every rejected row in candidate order (as it is decided),
-/// the feasible rows are returned in candidate order.
+/// Runs the scan; `on_row` receives every evaluated row (feasible or rejected) in candidate order,
+/// as soon as its chunk is done, so the caller can stream rows out instead of holding them.
 pub fn run_scan(
     scenarios: &[Scenario],
     settings: &ScanSettings,
-    mut rejected: impl FnMut(&ScanRow) -> std::io::Result<()>,
+    mut on_row: impl FnMut(&ScanRow) -> std::io::Result<()>,
     progress: &(dyn Fn(Progress) + Sync),
-) -> Result<(Vec<ScanRow>, ScanStats), std::io::Error> {
+) -> Result<ScanStats, std::io::Error> {
     let start = Instant::now();
     let grid = &settings.grid;
     let n_yaw = settings.yaws_rad.len() as u64;
@@ -169,7 +170,7 @@ pub fn run_scan(
     stats
         .reasons
         .insert((Stage::Capsule, "outside_capsule"), stats.candidates - to_evaluate);
-    let mut feasible = Vec::new();
+    let mut feasible = 0u64;
     let mut chunk: Vec<Candidate> = Vec::with_capacity(settings.chunk);
     let mut evaluated = 0u64;
     let mut i = 0u64;
@@ -210,7 +211,6 @@ pub fn run_scan(
                         stats.full.entered += 1;
                     }
                     *stats.reasons.entry((*stage, code)).or_insert(0) += 1;
-                    rejected(&t.row)?;
                 }
                 Verdict::Feasible(_) => {
                     stats.feasible_cpu_s += t.seconds[1] + t.seconds[2] + t.seconds[3];
@@ -219,9 +219,10 @@ pub fn run_scan(
                     stats.full.passed += 1;
                     stats.energy.entered += 1;
                     stats.energy.passed += 1;
-                    feasible.push(t.row);
+                    feasible += 1;
                 }
             }
+            on_row(&t.row)?;
             evaluated += 1;
         }
         progress(Progress {
@@ -229,22 +230,31 @@ pub fn run_scan(
             grid_total: grid.len(),
             evaluated,
             to_evaluate,
-            feasible: feasible.len() as u64,
+            feasible,
         });
     }
     stats.wall_s = start.elapsed().as_secs_f64();
-    Ok((feasible, stats))
+    Ok(stats)
 }
 
-/// Sorts feasible rows by energy, ties by candidate index.
-pub fn rank(feasible: &mut [ScanRow]) {
-    feasible.sort_by(|a, b| {
-        let e = |r: &ScanRow| match &r.verdict {
-            Verdict::Feasible(f) => f.energy_j,
-            Verdict::Rejected(_) => f64::INFINITY,
-        };
-        e(a).total_cmp(&e(b)).then(a.candidate.index.cmp(&b.candidate.index))
-    });
+/// A feasible placement reduced to what ranking, the heat map and the traces need; its full row
+/// lives where the caller streamed it (`row_offset`, `row_len` into that file).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ranked {
+    pub energy_j: f64,
+    pub index: u64,
+    pub position: Vector3<f64>,
+    pub yaw_rad: f64,
+    /// Index of the scenario (programmed speed).
+    pub speed: usize,
+    pub config: Config,
+    pub row_offset: u64,
+    pub row_len: u32,
+}
+
+/// Sorts by energy, ties by candidate index.
+pub fn rank(feasible: &mut [Ranked]) {
+    feasible.sort_by(|a, b| a.energy_j.total_cmp(&b.energy_j).then(a.index.cmp(&b.index)));
 }
 
 /// Checks the output folder can be written before a long run.
