@@ -267,6 +267,12 @@ pub fn run(args: &ScanArgs) -> CliResult {
         b.eval.set_position(p.evaluated);
         b.eval.set_message(format!("{} feasible", p.feasible));
     };
+    // Ctrl-C stops the scan between chunks; the temporary files are removed and nothing is written.
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let cancel = cancel.clone();
+        let _ = ctrlc::set_handler(move || cancel.store(true, std::sync::atomic::Ordering::Relaxed));
+    }
     let result = run_scan(
         &scenarios,
         &settings,
@@ -295,6 +301,7 @@ pub fn run(args: &ScanArgs) -> CliResult {
             }
         },
         &progress,
+        &cancel,
     );
     b.grid.finish();
     b.eval.finish();
@@ -306,6 +313,10 @@ pub fn run(args: &ScanArgs) -> CliResult {
     });
     drop((rejected_w, feasible_w));
     let outcome = match finished {
+        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Err(CliError {
+            message: "interrupted: no output written".into(),
+            code: 130,
+        }),
         Err(e) => Err(io_err(e, &args.out)),
         Ok(stats) => {
             rank(&mut ranked);

@@ -137,11 +137,13 @@ fn evaluate(scenarios: &[Scenario], planners: &[Vec<MotionPlanner<'_>>], c: &Can
 
 /// Runs the scan; `on_row` receives every evaluated row (feasible or rejected) in candidate order,
 /// as soon as its chunk is done, so the caller can stream rows out instead of holding them.
+/// Between chunks it checks `cancel` and stops with `ErrorKind::Interrupted` when it is set.
 pub fn run_scan(
     scenarios: &[Scenario],
     settings: &ScanSettings,
     mut on_row: impl FnMut(&ScanRow) -> std::io::Result<()>,
     progress: &(dyn Fn(Progress) + Sync),
+    cancel: &std::sync::atomic::AtomicBool,
 ) -> Result<ScanStats, std::io::Error> {
     let start = Instant::now();
     let grid = &settings.grid;
@@ -175,6 +177,9 @@ pub fn run_scan(
     let mut evaluated = 0u64;
     let mut i = 0u64;
     while i < grid.len() {
+        if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "scan interrupted"));
+        }
         chunk.clear();
         while i < grid.len() && chunk.len() < settings.chunk {
             let p = grid.point(i);
