@@ -203,7 +203,7 @@ fn ctrl_c_stops_a_scan_without_output() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let urdf = bundled_urdf();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_placement-scan"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_placement-scan"))
         .args([
             urdf.to_str().unwrap(),
             "--grid",
