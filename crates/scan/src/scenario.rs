@@ -4,7 +4,7 @@
 //! joint limits, joint speeds, collision at every sample), then the energy simulation.
 
 use crate::capsule::Capsule;
-use ps_collision::{CollisionData, CollisionModel};
+use ps_collision::{CollisionData, CollisionModel, Contact};
 use ps_dynamics::{DynamicsModel, EnergySummary, EnergyWorkspace, PowerModel, SampleOutput};
 use ps_kinematics::{ArmIk, Chain, Config};
 use ps_model::{Pose, RobotSetup};
@@ -172,12 +172,12 @@ impl Scenario {
         }
     }
 
-    fn collision_rejection(&self, stage: Stage, data: &mut CollisionData, what: String) -> Option<Rejection> {
-        self.collision.check_posed(data).map(|c| Rejection {
+    fn collision_rejection(&self, stage: Stage, contact: &Contact, what: String) -> Rejection {
+        Rejection {
             stage,
             code: "collision",
-            detail: format!("{} {what}", self.collision.describe(&c)),
-        })
+            detail: format!("{} {what}", self.collision.describe(contact)),
+        }
     }
 
     /// The feasibility checks, without the energy: the capsule, the quick check, then the full
@@ -222,12 +222,12 @@ impl Scenario {
                 .solve_at(wobj_in_base, s, k, &ws.seed, false, &mut ws.q)
                 .map_err(|f| Self::path_rejection(Stage::Quick, &f))?;
             self.chain.body_poses(&ws.q, &mut ws.collision.body_in_base);
-            if let Some(r) = self.collision_rejection(
-                Stage::Quick,
-                &mut ws.collision,
-                format!("at quick-check point {k} (s = {s:.4} m)"),
-            ) {
-                return Err(r);
+            if let Some(c) = self.collision.check_posed(&mut ws.collision) {
+                return Err(self.collision_rejection(
+                    Stage::Quick,
+                    &c,
+                    format!("at quick-check point {k} (s = {s:.4} m)"),
+                ));
             }
             ws.seed.copy_from_slice(&ws.q);
         }
@@ -248,14 +248,12 @@ impl Scenario {
         for k in 0..ws.motion.samples() {
             self.chain
                 .body_poses(ws.motion.sample(k).0, &mut ws.collision.body_in_base);
-            if self.collision.check_posed(&mut ws.collision).is_some() {
+            if let Some(c) = self.collision.check_posed(&mut ws.collision) {
                 let what = format!(
                     "at sample {k} (t = {:.3} s, s = {:.4} m)",
                     ws.motion.t[k], ws.motion.s[k]
                 );
-                return Err(self
-                    .collision_rejection(Stage::Full, &mut ws.collision, what)
-                    .expect("same configuration"));
+                return Err(self.collision_rejection(Stage::Full, &c, what));
             }
         }
         Ok(())
