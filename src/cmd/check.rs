@@ -1,41 +1,22 @@
 //! `placement-scan check`: is one placement feasible, and if not, why; if so, its energy.
 
-use super::common::{
-    single_placement_scenario, CellArgs, CliError, CliResult, MotionArgs, PayloadArgs, PlacementArgs, RobotArgs,
-};
-use super::energy::{print_summary, summary_json, PowerArgs};
+use super::common::{CliError, CliResult, SinglePlacementArgs};
+use super::energy::{print_summary, summary_json};
 use clap::Args;
 
 #[derive(Args, Debug)]
 pub struct CheckArgs {
     #[command(flatten)]
-    pub robot: RobotArgs,
-    #[command(flatten)]
-    pub placement: PlacementArgs,
-    #[command(flatten)]
-    pub motion: MotionArgs,
-    #[command(flatten)]
-    pub payload: PayloadArgs,
-    #[command(flatten)]
-    pub cell: CellArgs,
-    #[command(flatten)]
-    pub power: PowerArgs,
+    pub job: SinglePlacementArgs,
     /// Print the verdict as JSON on stdout.
     #[arg(long)]
     pub json: bool,
 }
 
 pub fn run(args: &CheckArgs) -> CliResult {
-    let scenario = single_placement_scenario(
-        &args.robot,
-        &args.payload,
-        &args.motion,
-        &args.placement,
-        &args.cell,
-        &args.power,
-    )?;
-    let wobj = args.placement.wobj_in_base()?;
-    let config = args.placement.config()?;
+    let scenario = args.job.scenario()?;
+    let wobj = args.job.placement.wobj_in_base()?;
+    let config = args.job.placement.config()?;
     let planner = scenario.planner(config);
     let mut ws = scenario.workspace();
     match scenario.check(&planner, &wobj, &mut ws) {

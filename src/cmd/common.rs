@@ -254,25 +254,37 @@ pub fn collision_model(
     )?)
 }
 
-/// Loads everything one placement needs.
-pub fn single_placement_scenario(
-    robot: &RobotArgs,
-    payload: &PayloadArgs,
-    motion: &MotionArgs,
-    placement: &PlacementArgs,
-    cell: &CellArgs,
-    power: &super::energy::PowerArgs,
-) -> Result<ps_scan::Scenario, CliError> {
-    let setup = load_payload_setup(robot, payload)?;
-    let mut path = motion.load_path()?;
-    if let Some(s) = &placement.speed {
-        path = path.with_speed(parse_speed(s)?);
+/// Everything that defines one placement job (`check`, `trace`).
+#[derive(Args, Debug)]
+pub struct SinglePlacementArgs {
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    #[command(flatten)]
+    pub placement: PlacementArgs,
+    #[command(flatten)]
+    pub motion: MotionArgs,
+    #[command(flatten)]
+    pub payload: PayloadArgs,
+    #[command(flatten)]
+    pub cell: CellArgs,
+    #[command(flatten)]
+    pub power: super::energy::PowerArgs,
+}
+
+impl SinglePlacementArgs {
+    /// Loads everything the placement needs.
+    pub fn scenario(&self) -> Result<ps_scan::Scenario, CliError> {
+        let setup = load_payload_setup(&self.robot, &self.payload)?;
+        let mut path = self.motion.load_path()?;
+        if let Some(s) = &self.placement.speed {
+            path = path.with_speed(parse_speed(s)?);
+        }
+        let gravity = self.power.gravity_in_base()?;
+        let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), self.power.regen);
+        let options = self.motion.options(self.placement.config()?)?;
+        let collision = collision_model(&setup, &self.robot.urdf, &self.cell)?;
+        let mut scenario = ps_scan::Scenario::new(setup, path, power, options, collision);
+        scenario.dynamics.gravity_in_base = gravity;
+        Ok(scenario)
     }
-    let gravity = power.gravity_in_base()?;
-    let power = ps_dynamics::PowerModel::new(setup.drives.as_ref(), power.regen);
-    let options = motion.options(placement.config()?)?;
-    let collision = collision_model(&setup, &robot.urdf, cell)?;
-    let mut scenario = ps_scan::Scenario::new(setup, path, power, options, collision);
-    scenario.dynamics.gravity_in_base = gravity;
-    Ok(scenario)
 }

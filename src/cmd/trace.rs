@@ -1,9 +1,7 @@
 //! `placement-scan trace`: the time series of one placement (TCP, joints, torques, power, energy).
 
-use super::common::{
-    single_placement_scenario, CellArgs, CliError, CliResult, MotionArgs, PayloadArgs, PlacementArgs, RobotArgs,
-};
-use super::energy::{print_summary, summary_json, PowerArgs};
+use super::common::{CliError, CliResult, SinglePlacementArgs};
+use super::energy::{print_summary, summary_json};
 use clap::Args;
 use ps_scan::export::{trace_columns, trace_rows, write_csv};
 use std::path::PathBuf;
@@ -11,17 +9,7 @@ use std::path::PathBuf;
 #[derive(Args, Debug)]
 pub struct TraceArgs {
     #[command(flatten)]
-    pub robot: RobotArgs,
-    #[command(flatten)]
-    pub placement: PlacementArgs,
-    #[command(flatten)]
-    pub motion: MotionArgs,
-    #[command(flatten)]
-    pub payload: PayloadArgs,
-    #[command(flatten)]
-    pub power: PowerArgs,
-    #[command(flatten)]
-    pub cell: CellArgs,
+    pub job: SinglePlacementArgs,
     /// Write the time series to this CSV: t, x, y, z (TCP in base, m), v_tcp (m/s), then the
     /// columns of the energy command.
     #[arg(long, value_name = "trace.csv")]
@@ -32,16 +20,9 @@ pub struct TraceArgs {
 }
 
 pub fn run(args: &TraceArgs) -> CliResult {
-    let scenario = single_placement_scenario(
-        &args.robot,
-        &args.payload,
-        &args.motion,
-        &args.placement,
-        &args.cell,
-        &args.power,
-    )?;
-    let wobj = args.placement.wobj_in_base()?;
-    let (summary, rows) = trace_rows(&scenario, args.placement.config()?, &wobj).map_err(|r| {
+    let scenario = args.job.scenario()?;
+    let wobj = args.job.placement.wobj_in_base()?;
+    let (summary, rows) = trace_rows(&scenario, args.job.placement.config()?, &wobj).map_err(|r| {
         CliError::negative(format!(
             "the placement is infeasible ({} check): {}: {}",
             r.stage.name(),
