@@ -229,7 +229,8 @@ pub fn run(args: &ScanArgs) -> CliResult {
         }
     };
     let grid = Grid::new(min, max, step).map_err(|e| CliError::usage(format!("--grid/--bounds: {e}")))?;
-    ps_scan::run::prepare_output(&args.out)?;
+    // Fail on an unwritable output folder before any work.
+    ps_model::io::ensure_dir(&args.out)?;
     let settings = ScanSettings {
         grid,
         yaws_rad: yaws.clone(),

@@ -11,12 +11,10 @@ use crate::grid::Grid;
 use crate::scenario::{Feasible, Rejection, Scenario, Stage, Verdict, Workspace};
 use nalgebra::Vector3;
 use ps_kinematics::Config;
-use ps_model::InputError;
 use ps_motion::MotionPlanner;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::Path;
 use std::time::Instant;
 
 /// What to scan.
@@ -260,11 +258,6 @@ pub struct Ranked {
 /// Sorts by energy, ties by candidate index.
 pub fn rank(feasible: &mut [Ranked]) {
     feasible.sort_by(|a, b| a.energy_j.total_cmp(&b.energy_j).then(a.index.cmp(&b.index)));
-}
-
-/// Checks the output folder can be written before a long run.
-pub fn prepare_output(dir: &Path) -> Result<(), InputError> {
-    ps_model::io::ensure_dir(dir)
 }
 
 /// Writes `rows` to `w` as CSV records.
