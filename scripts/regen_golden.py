@@ -9,7 +9,11 @@ near a singularity, one rejected for a collision, and one unreachable; then reco
 `placement-scan check` says of each (status, stage, energy). Run it only when the physics changes
 on purpose, and review the diff:
 
-    cargo build --release && python3 scripts/regen_golden.py [--robot irb2400]
+    cargo build --release && python3 scripts/regen_golden.py [--robot irb2400] [--refresh]
+
+`--refresh` keeps the recorded cases (the same placements and arguments) and records what `check`
+says of them now, printing each energy's and cycle time's relative change: the bound to state when
+a deliberate change (a finer or coarser timing grid, say) moves the numbers.
 """
 import csv
 import json
@@ -50,7 +54,48 @@ def at(row):
     return f"{row['x']},{row['y']},{row['z']}"
 
 
+def record(name, args):
+    v = json.loads(run("check", URDF, *ROBOT_ARGS, "--json", *args))
+    case = {"name": name, "args": args, "status": v["status"]}
+    if v["status"] == "feasible":
+        case["energy_j"] = v["energy_j"]
+        case["cycle_time_s"] = v["cycle_time_s"]
+    else:
+        case["stage"] = v["stage"]
+        case["detail"] = v["detail"]
+    return case
+
+
+def write(path, cases):
+    golden = {"generated_by": "scripts/regen_golden.py", "robot": URDF, "cases": cases}
+    if ROBOT_ARGS:
+        golden = {"generated_by": f"scripts/regen_golden.py --robot {ROBOT}", "robot": URDF, "robot_args": ROBOT_ARGS, "cases": cases}
+    with open(path, "w") as f:
+        json.dump(golden, f, indent=2)
+        f.write("\n")
+    print(f"wrote {path} ({len(cases)} cases)")
+
+
+def refresh(path):
+    with open(path) as f:
+        old = json.load(f)["cases"]
+    cases = []
+    for was in old:
+        case = record(was["name"], was["args"])
+        if case["status"] != was["status"]:
+            sys.exit(f"{was['name']}: status {was['status']} became {case['status']}: regenerate without --refresh and review")
+        for key in ("energy_j", "cycle_time_s"):
+            if key in was:
+                print(f"{was['name']}: {key} {was[key]:.9g} -> {case[key]:.9g} ({case[key] / was[key] - 1:+.3e})")
+        cases.append(case)
+    write(path, cases)
+
+
 def main():
+    path = os.path.join(ROOT, "tests", "golden", GOLDEN)
+    if "--refresh" in sys.argv:
+        refresh(path)
+        return
     rows = scan(["--speed", "v1000"])
     feasible = [r for r in rows if r["status"] == "feasible"]
     picks = [
@@ -63,26 +108,8 @@ def main():
     fast = [r for r in rejected if r["status"] == "joint_speed"]
     near_singular = [r for r in fast if any(f"axis {a} speed" in r["detail"] for a in (1, 4, 6))]
     picks.append(("joint speed near a singularity (reject policy)", (near_singular or fast)[0], ["--on-joint-speed", "reject"]))
-    cases = []
-    for name, row, extra in picks:
-        args = ["--at", at(row), "--speed", "v1000", *extra]
-        v = json.loads(run("check", URDF, *ROBOT_ARGS, "--json", *args))
-        case = {"name": name, "args": args, "status": v["status"]}
-        if v["status"] == "feasible":
-            case["energy_j"] = v["energy_j"]
-            case["cycle_time_s"] = v["cycle_time_s"]
-        else:
-            case["stage"] = v["stage"]
-            case["detail"] = v["detail"]
-        cases.append(case)
-    path = os.path.join(ROOT, "tests", "golden", GOLDEN)
-    golden = {"generated_by": "scripts/regen_golden.py", "robot": URDF, "cases": cases}
-    if ROBOT_ARGS:
-        golden = {"generated_by": f"scripts/regen_golden.py --robot {ROBOT}", "robot": URDF, "robot_args": ROBOT_ARGS, "cases": cases}
-    with open(path, "w") as f:
-        json.dump(golden, f, indent=2)
-        f.write("\n")
-    print(f"wrote {path} ({len(cases)} cases)")
+    cases = [record(name, ["--at", at(row), "--speed", "v1000", *extra]) for name, row, extra in picks]
+    write(path, cases)
 
 
 if __name__ == "__main__":

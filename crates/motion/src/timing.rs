@@ -282,6 +282,16 @@ pub fn estimate_samples_per_cycle(path: &GeometricPath, options: &MotionOptions)
     time_s / options.dt
 }
 
+/// Default largest path step of the timing grid (m). 4 mm: on the bundled robot's 50 mm scan the
+/// energies are within 0.11 % of a 1 mm grid's (median 0.006 %; 2 mm: 0.042 %, median 0.004 %),
+/// the same top ten placements, for about a fifth less CPU than 2 mm (README, "Motion timing").
+pub const DEFAULT_PATH_STEP_M: f64 = 0.004;
+
+/// Default configuration-jump threshold per metre of path (rad/m): a joint turning faster than this
+/// along the path between two grid nodes has jumped to another IK branch (0.25 rad per 2 mm step;
+/// a branch change is a jump of the order of π).
+pub const DEFAULT_JOINT_STEP_PER_M_RAD: f64 = 125.0;
+
 /// Settings of motion timing.
 #[derive(Clone, Debug)]
 pub struct MotionOptions {
@@ -324,7 +334,7 @@ impl MotionOptions {
             return bad("dt", self.dt, "the controller period in seconds, e.g. 0.004");
         }
         if !(self.path_step_m.is_finite() && self.path_step_m > 0.0) {
-            return bad("path_step_m", self.path_step_m, "a positive step in metres, e.g. 0.002");
+            return bad("path_step_m", self.path_step_m, "a positive step in metres, e.g. 0.004");
         }
         if !(self.tcp_acceleration_m_s2.is_finite() && self.tcp_acceleration_m_s2 > 0.0) {
             return bad(
@@ -361,14 +371,14 @@ impl Default for MotionOptions {
     fn default() -> Self {
         MotionOptions {
             dt: 0.004,
-            path_step_m: 0.002,
+            path_step_m: DEFAULT_PATH_STEP_M,
             tcp_acceleration_m_s2: CONTROLLER_TCP_ACCELERATION_CAP_M_S2,
             tcp_jerk_m_s3: DEFAULT_TCP_JERK_M_S3,
             policy: SpeedPolicy::SlowDown,
             torque_policy: SpeedPolicy::SlowDown,
             config: Config::DEFAULT,
             limit_margin: 0.98,
-            max_joint_step_rad: 0.25,
+            max_joint_step_rad: DEFAULT_JOINT_STEP_PER_M_RAD * DEFAULT_PATH_STEP_M,
             max_samples_per_cycle: DEFAULT_MAX_SAMPLES_PER_CYCLE,
         }
     }
@@ -1287,7 +1297,7 @@ impl<'a> MotionPlanner<'a> {
             ws.s.push(s);
             ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
             // Joint values between two IK-solved grid nodes: cubic Hermite in s from the nodes'
-            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 2 mm).
+            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 4 mm).
             let hs = s1 - s0;
             let u = if hs > 0.0 { (s - s0) / hs } else { 0.0 };
             let (u2, u3) = (u * u, u * u * u);
