@@ -41,19 +41,21 @@ pub struct JerkBuffers {
 /// Duration of a segment of length `h` between `x0` and `x1` (infinite when both are zero).
 #[inline]
 fn segment_time(h: f64, x0: f64, x1: f64) -> f64 {
-    let v = x0.max(0.0).sqrt() + x1.max(0.0).sqrt();
-    if v > 0.0 {
-        2.0 * h / v
-    } else {
-        f64::INFINITY
-    }
+    segment_time_from_roots(h, x0.max(0.0).sqrt(), x1.max(0.0).sqrt())
 }
 
 /// [`segment_time`] with one end's `√max(x, 0)` already known (the sweeps' bisections move only
 /// the other end): the same sum of the two roots, so the same value bit for bit.
 #[inline]
 fn segment_time_with_root(h: f64, root_fixed: f64, x_moving: f64) -> f64 {
-    let v = root_fixed + x_moving.max(0.0).sqrt();
+    segment_time_from_roots(h, root_fixed, x_moving.max(0.0).sqrt())
+}
+
+/// [`segment_time`] from both ends' `√max(x, 0)`: the same sum, so the same value bit for bit
+/// (floating-point addition is commutative).
+#[inline]
+fn segment_time_from_roots(h: f64, root_a: f64, root_b: f64) -> f64 {
+    let v = root_a + root_b;
     if v > 0.0 {
         2.0 * h / v
     } else {
@@ -69,13 +71,16 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
     }
     let mut prev_acc = 0.0;
     let mut prev_tau = 0.0;
+    // `√max(x_j, 0)` carried from the previous segment's end (x_j is final once passed).
+    let mut carried_root: Option<f64> = None;
     for j in 0..n - 1 {
         let h = s[j + 1] - s[j];
         if h <= 0.0 {
+            carried_root = None;
             continue;
         }
         let x0 = x[j];
-        let root0 = x0.max(0.0).sqrt();
+        let root0 = carried_root.unwrap_or_else(|| x0.max(0.0).sqrt());
         // The largest acceleration allowed after `prev_acc` when the segment ends at x0 + 2 h a.
         let bound = |acc: f64| {
             let t = 0.5 * (prev_tau + segment_time_with_root(h, root0, x0 + 2.0 * h * acc));
@@ -100,7 +105,9 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
             acc = (x[j + 1] - x0) / (2.0 * h);
         }
         prev_acc = acc;
-        prev_tau = segment_time_with_root(h, root0, x[j + 1]);
+        let root1 = x[j + 1].max(0.0).sqrt();
+        prev_tau = segment_time_from_roots(h, root0, root1);
+        carried_root = Some(root1);
     }
 }
 
@@ -114,13 +121,16 @@ pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(us
     }
     let mut next_acc = 0.0;
     let mut next_tau = 0.0;
+    // `√max(x_{j+1}, 0)` carried from the later segment's start (final once passed).
+    let mut carried_root: Option<f64> = None;
     for j in (0..n - 1).rev() {
         let h = s[j + 1] - s[j];
         if h <= 0.0 {
+            carried_root = None;
             continue;
         }
         let x1 = x[j + 1];
-        let root1 = x1.max(0.0).sqrt();
+        let root1 = carried_root.unwrap_or_else(|| x1.max(0.0).sqrt());
         // The most negative acceleration allowed before `next_acc` when the segment starts at
         // x1 - 2 h a (a higher acceleration lowers the start and lengthens the segment).
         // (The roots' sum is commutative in floating point: the same value as `segment_time`.)
@@ -147,7 +157,9 @@ pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(us
             acc = (x1 - x[j]) / (2.0 * h);
         }
         next_acc = acc;
-        next_tau = segment_time_with_root(h, root1, x[j]);
+        let root0 = x[j].max(0.0).sqrt();
+        next_tau = segment_time_from_roots(h, root1, root0);
+        carried_root = Some(root0);
     }
 }
 
@@ -162,12 +174,17 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     buf.phi.clear();
     buf.phi.resize(n, 0.0);
     let mut slope = 0.0;
-    let mut prev_tau = segment_time(s[1] - s[0], x[0], x[1]);
+    let root = |v: f64| v.max(0.0).sqrt();
+    // Each node's root once: segment j's end is segment j + 1's start.
+    let mut root_j = root(x[1]);
+    let mut prev_tau = segment_time_from_roots(s[1] - s[0], root(x[0]), root_j);
     for j in 1..n {
         let h = s[j] - s[j - 1];
         buf.phi[j] = buf.phi[j - 1] + 2.0 * h * slope;
         if j + 1 < n {
-            let tau = segment_time(s[j + 1] - s[j], x[j], x[j + 1]);
+            let root_next = root(x[j + 1]);
+            let tau = segment_time_from_roots(s[j + 1] - s[j], root_j, root_next);
+            root_j = root_next;
             let t = 0.5 * (prev_tau + tau);
             if t.is_finite() {
                 slope += jerk * t;

@@ -17,12 +17,16 @@ use nalgebra::Vector3;
 use ps_model::Pose;
 use ps_motion::MotionPlanner;
 use rayon::prelude::*;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Grid points tested against the capsule between two looks at the cancel flag.
 const CANCEL_CHECK_POINTS: u64 = 1 << 16;
+
+/// Chunks queued in the pool at once: one being delivered to the sink while the next is
+/// evaluated, and one more so that a chunk's tail finds work for the idle workers.
+const CHUNKS_IN_FLIGHT: usize = 3;
 
 /// One candidate placement.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -385,116 +389,172 @@ pub fn run_from(
             i = shard.first_owned_from(state.next_grid_index);
         }
     }
-    let mut chunk: Vec<Candidate> = Vec::with_capacity(job.chunk);
-    while i < grid.len() {
-        if cancelled() {
-            return Err(ScanError::Cancelled);
-        }
-        chunk.clear();
-        while i < grid.len() && chunk.len() < job.chunk {
-            let p = grid.point(i);
-            for (yi, &yaw) in job.yaws_rad.iter().enumerate() {
-                if !admits(&p, yi) {
-                    continue;
-                }
-                for s in 0..scenarios.len() {
-                    chunk.push(Candidate {
-                        index: (i * n_yaw + yi as u64) * n_speed + s as u64,
-                        position: p,
-                        yaw_rad: yaw,
-                        speed_index: s,
-                    });
-                }
+    // Chunks are evaluated in the pool while this thread hands the previous chunk's rows to the
+    // sink: the workers never wait for the rows to be written, and the next chunk's work is
+    // queued before a chunk's last candidates finish, so no worker idles at a chunk's tail.
+    // Rows still reach the sink in candidate order, chunk after chunk.
+    let aborted = AtomicBool::new(false);
+    let stop = || cancelled() || aborted.load(Ordering::Relaxed);
+    pool.in_place_scope(|scope| -> Result<(), ScanError> {
+        // The scope waits for every spawned chunk: on an error the rest skip their candidates.
+        let abort_on_error = |r: Result<(), ScanError>| {
+            if r.is_err() {
+                aborted.store(true, Ordering::Relaxed);
             }
-            i += shard.count as u64;
-        }
-        // Each candidate looks at the flag too, so that a stop comes within one evaluation, not
-        // one chunk (seconds on one thread).
-        let results: Vec<Option<Timed>> = pool.install(|| {
-            chunk
-                .par_iter()
-                .map_init(
-                    || scenarios[0].workspace(),
-                    |ws, c| (!cancelled()).then(|| evaluate(scenarios, &planners, c, ws)),
-                )
-                .collect()
-        });
-        if cancelled() {
-            return Err(ScanError::Cancelled);
-        }
-        for t in results.into_iter().flatten() {
-            stats.quick.cpu_s += t.seconds[0];
-            stats.full.cpu_s += t.seconds[1];
-            stats.energy.cpu_s += t.seconds[2];
-            stats.samples_simulated += t.samples;
-            stats.quick.entered += 1;
-            match &t.row.verdict {
-                Verdict::Rejected(Rejection { stage, code, .. }) => {
-                    if *stage >= Stage::Full {
-                        stats.quick.passed += 1;
-                        stats.full.entered += 1;
-                    }
-                    if *stage == Stage::Energy {
-                        stats.full.passed += 1;
-                        stats.energy.entered += 1;
-                    }
-                    *stats.reasons.entry((*stage, code)).or_insert(0) += 1;
+            r
+        };
+        let mut in_flight: VecDeque<(std::sync::mpsc::Receiver<Vec<Option<Timed>>>, u64)> = VecDeque::new();
+        loop {
+            while in_flight.len() < CHUNKS_IN_FLIGHT && i < grid.len() {
+                if cancelled() {
+                    return Err(ScanError::Cancelled);
                 }
-                Verdict::Feasible(f) => {
-                    stats.feasible_cpu_s += t.seconds.iter().sum::<f64>();
-                    stats.quick.passed += 1;
-                    stats.full.entered += 1;
-                    stats.full.passed += 1;
-                    stats.energy.entered += 1;
-                    stats.energy.passed += 1;
-                    extremes[t.row.candidate.speed_index].add(&t.row.candidate, f);
+                let mut chunk: Vec<Candidate> = Vec::with_capacity(job.chunk);
+                while i < grid.len() && chunk.len() < job.chunk {
+                    let p = grid.point(i);
+                    for (yi, &yaw) in job.yaws_rad.iter().enumerate() {
+                        if !admits(&p, yi) {
+                            continue;
+                        }
+                        for s in 0..scenarios.len() {
+                            chunk.push(Candidate {
+                                index: (i * n_yaw + yi as u64) * n_speed + s as u64,
+                                position: p,
+                                yaw_rad: yaw,
+                                speed_index: s,
+                            });
+                        }
+                    }
+                    i += shard.count as u64;
                 }
-            }
-            sink.row(&t.row)?;
-            evaluated += 1;
-        }
-        chunks_done += 1;
-        if sink.checkpoints() {
-            sink.checkpoint(&RunState {
-                next_grid_index: i,
-                chunks_done,
-                evaluated,
-                quick: stats.quick.clone(),
-                full: stats.full.clone(),
-                energy: stats.energy.clone(),
-                reasons: stats
-                    .reasons
-                    .iter()
-                    .filter(|((stage, _), _)| *stage != Stage::Capsule)
-                    .map(|(&(stage, code), &n)| (stage.name().to_string(), code.to_string(), n))
-                    .collect(),
-                feasible_cpu_s: stats.feasible_cpu_s,
-                samples_simulated: stats.samples_simulated,
-                extremes: extremes
-                    .iter()
-                    .map(|e| {
-                        (
-                            e.feasible,
-                            e.best.as_ref().map(|(c, _)| c.index),
-                            e.worst.as_ref().map(|(c, _)| c.index),
+                let (done, results) = std::sync::mpsc::sync_channel(1);
+                let (planners, stop) = (&planners, &stop);
+                // Each candidate looks at the flag too, so that a stop comes within one
+                // evaluation, not one chunk (seconds on one thread).
+                scope.spawn(move |_| {
+                    let timed: Vec<Option<Timed>> = chunk
+                        .par_iter()
+                        .map_init(
+                            || scenarios[0].workspace(),
+                            |ws, c| (!stop()).then(|| evaluate(scenarios, planners, c, ws)),
                         )
-                    })
-                    .collect(),
-            })?;
+                        .collect();
+                    // The receiver is gone only when the scan already stopped.
+                    let _ = done.send(timed);
+                });
+                in_flight.push_back((results, i));
+            }
+            let Some((results, chunk_end)) = in_flight.pop_front() else {
+                return Ok(());
+            };
+            let results = match results.recv() {
+                Ok(r) => r,
+                Err(_) => {
+                    return abort_on_error(Err(ScanError::Internal(
+                        "a chunk's evaluation ended without its results".into(),
+                    )))
+                }
+            };
+            if cancelled() {
+                return Err(ScanError::Cancelled);
+            }
+            abort_on_error(deliver_chunk(
+                results,
+                sink,
+                &mut stats,
+                &mut extremes,
+                &mut evaluated,
+                &mut chunks_done,
+                chunk_end,
+            ))?;
+            progress(Progress {
+                grid_done: chunk_end.min(grid.len()),
+                grid_total: grid.len(),
+                evaluated,
+                to_evaluate,
+                feasible: stats.energy.passed,
+            });
         }
-        progress(Progress {
-            grid_done: i.min(grid.len()),
-            grid_total: grid.len(),
-            evaluated,
-            to_evaluate,
-            feasible: stats.energy.passed,
-        });
-    }
+    })?;
     if cancelled() {
         return Err(ScanError::Cancelled);
     }
     let wall_s = start.elapsed().as_secs_f64();
     Ok(report(job, &stats, &extremes, threads, wall_s))
+}
+
+/// One chunk's results, in candidate order, into the counts, the extremes and `sink`, then a
+/// checkpoint (when the sink keeps them) that continues at grid index `chunk_end`.
+fn deliver_chunk(
+    results: Vec<Option<Timed>>,
+    sink: &mut dyn RowSink,
+    stats: &mut ScanStats,
+    extremes: &mut [Extremes],
+    evaluated: &mut u64,
+    chunks_done: &mut u64,
+    chunk_end: u64,
+) -> Result<(), ScanError> {
+    for t in results.into_iter().flatten() {
+        stats.quick.cpu_s += t.seconds[0];
+        stats.full.cpu_s += t.seconds[1];
+        stats.energy.cpu_s += t.seconds[2];
+        stats.samples_simulated += t.samples;
+        stats.quick.entered += 1;
+        match &t.row.verdict {
+            Verdict::Rejected(Rejection { stage, code, .. }) => {
+                if *stage >= Stage::Full {
+                    stats.quick.passed += 1;
+                    stats.full.entered += 1;
+                }
+                if *stage == Stage::Energy {
+                    stats.full.passed += 1;
+                    stats.energy.entered += 1;
+                }
+                *stats.reasons.entry((*stage, code)).or_insert(0) += 1;
+            }
+            Verdict::Feasible(f) => {
+                stats.feasible_cpu_s += t.seconds.iter().sum::<f64>();
+                stats.quick.passed += 1;
+                stats.full.entered += 1;
+                stats.full.passed += 1;
+                stats.energy.entered += 1;
+                stats.energy.passed += 1;
+                extremes[t.row.candidate.speed_index].add(&t.row.candidate, f);
+            }
+        }
+        sink.row(&t.row)?;
+        *evaluated += 1;
+    }
+    *chunks_done += 1;
+    if sink.checkpoints() {
+        sink.checkpoint(&RunState {
+            next_grid_index: chunk_end,
+            chunks_done: *chunks_done,
+            evaluated: *evaluated,
+            quick: stats.quick.clone(),
+            full: stats.full.clone(),
+            energy: stats.energy.clone(),
+            reasons: stats
+                .reasons
+                .iter()
+                .filter(|((stage, _), _)| *stage != Stage::Capsule)
+                .map(|(&(stage, code), &n)| (stage.name().to_string(), code.to_string(), n))
+                .collect(),
+            feasible_cpu_s: stats.feasible_cpu_s,
+            samples_simulated: stats.samples_simulated,
+            extremes: extremes
+                .iter()
+                .map(|e| {
+                    (
+                        e.feasible,
+                        e.best.as_ref().map(|(c, _)| c.index),
+                        e.worst.as_ref().map(|(c, _)| c.index),
+                    )
+                })
+                .collect(),
+        })?;
+    }
+    Ok(())
 }
 
 /// CPU seconds per simulated sample, in µs (0 without samples).
