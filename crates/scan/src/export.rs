@@ -139,11 +139,48 @@ pub fn heatmap_fields(
     }
 }
 
-/// Writes `fields` to `w` as one CSV record.
+/// Bytes of one record staged on the stack before they go to the writer (a longer record goes in
+/// several writes).
+const RECORD_STAGING_BYTES: usize = 1024;
+
+/// Writes `fields` to `w` as one CSV record: the bytes of the `csv` crate's default writer (fields
+/// quoted where needed, `\n` at the end), made by its `csv_core` state machine on the stack. A
+/// `csv::Writer` per record allocated an 8 KiB buffer and flushed `w` every time, a system call
+/// per row of a scan; callers flush `w` when they are done (all of them write into a `BufWriter`
+/// or memory).
 pub fn write_record(w: &mut impl Write, fields: &[String]) -> std::io::Result<()> {
-    let mut c = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-    c.write_record(fields)?;
-    c.flush()
+    use csv_core::WriteResult;
+    let mut core = csv_core::Writer::new();
+    let mut staged = [0u8; RECORD_STAGING_BYTES];
+    let mut used = 0;
+    // Runs `step` (one call of the state machine into the free part of the stage) until it has
+    // consumed its input, writing the stage out whenever it is full.
+    let mut drive = |step: &mut dyn FnMut(&mut [u8]) -> (WriteResult, usize)| -> std::io::Result<()> {
+        loop {
+            let (res, n) = step(&mut staged[used..]);
+            used += n;
+            match res {
+                WriteResult::InputEmpty => return Ok(()),
+                WriteResult::OutputFull => {
+                    w.write_all(&staged[..used])?;
+                    used = 0;
+                }
+            }
+        }
+    };
+    for (k, field) in fields.iter().enumerate() {
+        if k > 0 {
+            drive(&mut |out| core.delimiter(out))?;
+        }
+        let mut input = field.as_bytes();
+        drive(&mut |out| {
+            let (res, nin, nout) = core.field(input, out);
+            input = &input[nin..];
+            (res, nout)
+        })?;
+    }
+    drive(&mut |out| core.terminator(out))?;
+    w.write_all(&staged[..used])
 }
 
 /// Header of trace files: `t, x, y, z` (TCP in base, m), `v_tcp` (m/s), then the energy columns.
@@ -232,4 +269,51 @@ pub fn write_csv(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result
         }
         c.flush()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::write_record;
+
+    /// The bytes of a `csv::Writer` with default settings for one record: the reference.
+    fn csv_crate_bytes(fields: &[String]) -> Vec<u8> {
+        let mut c = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        c.write_record(fields).unwrap();
+        c.into_inner().unwrap()
+    }
+
+    /// `write_record` writes what the csv crate writes: plain and quoted fields, quotes doubled,
+    /// line breaks, an empty record and a lone empty field (both `""`), non-ASCII text, and
+    /// records longer than the stack stage (several writes).
+    #[test]
+    fn write_record_matches_the_csv_crate_byte_for_byte() {
+        let long = "x,\"y\"\n".repeat(700);
+        let cases: Vec<Vec<String>> = vec![
+            vec![],
+            vec![String::new()],
+            vec![String::new(), String::new()],
+            vec!["1".into(), "-0.25".into(), "1e-7".into(), "v1000".into()],
+            vec!["a,b".into(), "say \"hi\"".into(), "two\nlines".into(), "cr\rhere".into()],
+            vec!["full check: axis 2 speed 181.00 deg/s above limit 180.00 deg/s".into()],
+            vec!["µ, °, ü".into(), " padded ".into(), "#".into()],
+            vec![long.clone(), "tail".into(), long],
+            (0..300).map(|k| format!("{}", k as f64 * 0.1)).collect(),
+        ];
+        for fields in &cases {
+            let mut ours = Vec::new();
+            write_record(&mut ours, fields).unwrap();
+            assert_eq!(
+                String::from_utf8_lossy(&ours),
+                String::from_utf8_lossy(&csv_crate_bytes(fields)),
+                "{fields:?}"
+            );
+        }
+        // Records append: two calls give the two records in order.
+        let mut both = Vec::new();
+        write_record(&mut both, &cases[3]).unwrap();
+        write_record(&mut both, &cases[4]).unwrap();
+        let mut expected = csv_crate_bytes(&cases[3]);
+        expected.extend(csv_crate_bytes(&cases[4]));
+        assert_eq!(both, expected);
+    }
 }
