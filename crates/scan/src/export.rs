@@ -293,7 +293,12 @@ mod tests {
             vec![String::new()],
             vec![String::new(), String::new()],
             vec!["1".into(), "-0.25".into(), "1e-7".into(), "v1000".into()],
-            vec!["a,b".into(), "say \"hi\"".into(), "two\nlines".into(), "cr\rhere".into()],
+            vec![
+                "a,b".into(),
+                "say \"hi\"".into(),
+                "two\nlines".into(),
+                "cr\rhere".into(),
+            ],
             vec!["full check: axis 2 speed 181.00 deg/s above limit 180.00 deg/s".into()],
             vec!["µ, °, ü".into(), " padded ".into(), "#".into()],
             vec![long.clone(), "tail".into(), long],

@@ -35,6 +35,11 @@ const BYTES_PER_ROW_ESTIMATE: u64 = 200;
 const BYTES_PER_SPEED_TRACES: u64 = 8 << 20;
 /// Rows copied between two looks at the cancel flag while the tables are written.
 const CANCEL_CHECK_ROWS: usize = 1 << 16;
+
+/// The feasible rows' staging file is read whole, then copied row by row in energy order, when
+/// it is at most this large (a 20 mm scan's is about 20 MB); a larger one is read row by row (two
+/// system calls per row, memory bounded).
+const MAX_FEASIBLE_BYTES_IN_MEMORY: u64 = 256 << 20;
 /// Name of the staging folder inside a mount-point `--out` (followed by `.PID`).
 const INNER_STAGING: &str = ".placement-scan-staging";
 
@@ -799,14 +804,7 @@ fn write_tables(
     ps_model::io::write_atomically(&placements, |w| {
         write_record(w, &placements_header(dof, has_drives))?;
         let mut f = File::open(dir.file(FEASIBLE_TMP))?;
-        let mut buf = Vec::new();
-        for (k, r) in ranked.iter().enumerate() {
-            stopped(k)?;
-            buf.resize(r.row_len as usize, 0);
-            f.seek(SeekFrom::Start(r.row_offset))?;
-            f.read_exact(&mut buf)?;
-            w.write_all(&buf)?;
-        }
+        copy_rows_in_order(&mut f, ranked, w, MAX_FEASIBLE_BYTES_IN_MEMORY, &stopped)?;
         if rejected_mode == crate::rejected::RejectedRows::All {
             std::io::copy(&mut File::open(dir.file(REJECTED_TMP))?, w)?;
         }
@@ -841,6 +839,41 @@ fn write_tables(
         }
         Ok(())
     })?;
+    Ok(())
+}
+
+/// The rows of `ranked` from `rows` (their staging file) to `w` in the order of `ranked`: the file
+/// read whole when it is at most `max_in_memory` bytes, else row by row. `stopped(k)` before row
+/// `k` may end the copy with an error.
+fn copy_rows_in_order(
+    rows: &mut File,
+    ranked: &[Ranked],
+    w: &mut impl Write,
+    max_in_memory: u64,
+    stopped: &dyn Fn(usize) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let size = rows.metadata()?.len();
+    if size <= max_in_memory {
+        let mut all = Vec::with_capacity(size as usize);
+        rows.read_to_end(&mut all)?;
+        for (k, r) in ranked.iter().enumerate() {
+            stopped(k)?;
+            let row = usize::try_from(r.row_offset)
+                .ok()
+                .and_then(|start| all.get(start..start + r.row_len as usize))
+                .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "the rows' file is short"))?;
+            w.write_all(row)?;
+        }
+    } else {
+        let mut buf = Vec::new();
+        for (k, r) in ranked.iter().enumerate() {
+            stopped(k)?;
+            buf.resize(r.row_len as usize, 0);
+            rows.seek(SeekFrom::Start(r.row_offset))?;
+            rows.read_exact(&mut buf)?;
+            w.write_all(&buf)?;
+        }
+    }
     Ok(())
 }
 
@@ -895,6 +928,49 @@ fn write_traces(job: &ScanJob, dir: &OutputDir, report: &mut ScanReport, cancel:
 #[cfg(test)]
 mod tests {
     use super::is_scan_output;
+
+    /// Rows copied in ranked order are the same bytes whether the staging file is read whole or
+    /// row by row, and a file shorter than its rows is an error either way.
+    #[test]
+    fn rows_copied_in_order_from_memory_or_row_by_row_alike() {
+        use super::{copy_rows_in_order, Ranked};
+        use std::io::Write;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("rows");
+        let lines = ["a,1\n", "bb,22\n", "ccc,333\n", "d,4\n"];
+        std::fs::File::create(&path).unwrap().write_all(lines.concat().as_bytes()).unwrap();
+        let mut offset = 0;
+        let mut ranked: Vec<Ranked> = lines
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                let r = Ranked {
+                    energy_j: [3.0, 1.0, 4.0, 2.0][k],
+                    index: k as u64,
+                    row_offset: offset,
+                    row_len: l.len() as u32,
+                    speed_index: 0,
+                    position: [0.0; 3],
+                    yaw_rad: 0.0,
+                    config: ps_kinematics::Config::DEFAULT,
+                };
+                offset += l.len() as u64;
+                r
+            })
+            .collect();
+        ranked.sort_by(|a, b| a.energy_j.total_cmp(&b.energy_j));
+        let go = |ranked: &[Ranked], limit: u64| {
+            let mut out = Vec::new();
+            let mut f = std::fs::File::open(&path).unwrap();
+            copy_rows_in_order(&mut f, ranked, &mut out, limit, &|_| Ok(())).map(|()| out)
+        };
+        let expected = b"bb,22\nd,4\na,1\nccc,333\n".to_vec();
+        assert_eq!(go(&ranked, u64::MAX).unwrap(), expected);
+        assert_eq!(go(&ranked, 0).unwrap(), expected);
+        ranked[0].row_offset = offset;
+        assert!(go(&ranked, u64::MAX).is_err());
+        assert!(go(&ranked, 0).is_err());
+    }
 
     #[test]
     fn only_the_scans_own_files_count_as_its_outputs() {
