@@ -938,7 +938,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("rows");
         let lines = ["a,1\n", "bb,22\n", "ccc,333\n", "d,4\n"];
-        std::fs::File::create(&path).unwrap().write_all(lines.concat().as_bytes()).unwrap();
+        std::fs::File::create(&path)
+            .unwrap()
+            .write_all(lines.concat().as_bytes())
+            .unwrap();
         let mut offset = 0;
         let mut ranked: Vec<Ranked> = lines
             .iter()

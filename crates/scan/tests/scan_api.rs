@@ -99,6 +99,56 @@ fn rows_and_report_are_identical_for_one_and_two_threads() {
     }
 }
 
+/// Chunks are evaluated ahead while the sink takes the previous chunk's rows. With chunks of a
+/// few candidates (so that several are in flight at every moment) the rows and the report are
+/// those of the default chunking, for one and two threads; a sink that fails stops the scan with
+/// its own error, after exactly the rows before the failing one.
+#[test]
+fn many_small_chunks_in_flight_give_the_same_rows_and_a_failing_sink_stops_the_scan() {
+    struct FailAfter {
+        left: usize,
+        rows: Vec<ScanRow>,
+    }
+    impl ps_scan::RowSink for FailAfter {
+        fn row(&mut self, row: &ScanRow) -> Result<(), ScanError> {
+            if self.left == 0 {
+                return Err(ScanError::Internal("the sink is full".into()));
+            }
+            self.left -= 1;
+            self.rows.push(row.clone());
+            Ok(())
+        }
+    }
+    let mut c = coarse();
+    c.yaws_rad = vec![0.0, 90f64.to_radians()];
+    c.threads = Some(2);
+    let job = ScanJob::load(&c).unwrap();
+    let (report, rows) = rows_of(&job);
+    assert!(rows.len() > 100, "{} rows", rows.len());
+    for threads in [1, 2] {
+        c.threads = Some(threads);
+        let mut small = ScanJob::load(&c).unwrap();
+        small.chunk = 5;
+        let (r, rows_small) = rows_of(&small);
+        assert!(rows_small == rows, "rows differ with chunks of 5 on {threads} threads");
+        assert_eq!(
+            (r.counts, r.per_speed, r.rejections),
+            (
+                report.counts.clone(),
+                report.per_speed.clone(),
+                report.rejections.clone()
+            )
+        );
+        let mut sink = FailAfter {
+            left: 23,
+            rows: Vec::new(),
+        };
+        let e = run(&small, &mut sink, &|_| {}, &no_cancel()).unwrap_err();
+        assert!(matches!(&e, ScanError::Internal(m) if m == "the sink is full"), "{e}");
+        assert!(sink.rows[..] == rows[..23]);
+    }
+}
+
 #[test]
 fn a_set_cancel_flag_stops_the_scan_and_writes_nothing() {
     let job = ScanJob::load(&coarse()).unwrap();
