@@ -398,10 +398,38 @@ impl OpwSolver {
         seed: &[f64; 6],
         tracking: bool,
     ) -> Result<IkSolution, IkFailure> {
-        let target = self.opw_target(tip_in_base);
+        self.solve_opw(&self.opw_target(tip_in_base), config, seed, tracking)
+    }
+
+    /// The robot base in the OPW base frame. With [`Self::opw_flange_in_tip`] it gives the OPW
+    /// flange pose that [`Self::solve_opw`] takes for a tip pose:
+    /// `base_in_opw_base.compose(&tip_in_base).compose(opw_flange_in_tip)` (in that order, the
+    /// same bits as [`Self::solve_config`] uses), so a caller solving many poses can reuse
+    /// products that stay the same between them.
+    pub fn base_in_opw_base(&self) -> &Pose {
+        &self.base_in_opw_base
+    }
+
+    /// The OPW flange frame in the URDF tip frame (see [`Self::base_in_opw_base`]).
+    pub fn opw_flange_in_tip(&self) -> &Pose {
+        &self.opw_flange_in_tip
+    }
+
+    /// [`Self::solve_config`] (`tracking` false) or [`Self::solve_tracking`] (`tracking` true)
+    /// of the OPW flange pose in the OPW base (see [`Self::base_in_opw_base`]); the same result,
+    /// to the last bit, as those give for the tip pose it comes from.
+    #[inline]
+    pub fn solve_opw(
+        &self,
+        opw_flange_in_opw_base: &Pose,
+        config: Config,
+        seed: &[f64; 6],
+        tracking: bool,
+    ) -> Result<IkSolution, IkFailure> {
+        let target = opw_flange_in_opw_base;
         let seed_t = self.theta_of(seed);
         let arm = self
-            .arm_angles(&target, config.shoulder, config.elbow, &seed_t)
+            .arm_angles(target, config.shoulder, config.elbow, &seed_t)
             .ok_or(IkFailure::Unreachable)?;
         let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
         let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
@@ -449,12 +477,15 @@ impl OpwSolver {
         let tmp3 = c.z - p.c1;
         let k2 = self.k * self.k;
         let c2 = p.c2;
+        // The angle of the shoulder offset b seen from axis 1: atan2(±0, x >= +0) is b itself
+        // (nx1 + a1 >= +0 as r >= 0), so the usual arm (b = 0) skips the call, same bits.
+        let beta = if p.b == 0.0 { p.b } else { p.b.atan2(nx1 + p.a1) };
         // (t1, s², angle of the wrist centre seen from axis 2)
         let (t1, s2, gamma) = match shoulder {
-            Shoulder::Front => (psi - p.b.atan2(nx1 + p.a1), nx1 * nx1 + tmp3 * tmp3, nx1.atan2(tmp3)),
+            Shoulder::Front => (psi - beta, nx1 * nx1 + tmp3 * tmp3, nx1.atan2(tmp3)),
             Shoulder::Back => {
                 let n2 = nx1 + 2.0 * p.a1;
-                (psi + p.b.atan2(nx1 + p.a1) - PI, n2 * n2 + tmp3 * tmp3, -n2.atan2(tmp3))
+                (psi + beta - PI, n2 * n2 + tmp3 * tmp3, -n2.atan2(tmp3))
             }
         };
         let s = s2.sqrt();
@@ -559,7 +590,19 @@ pub const LIMIT_TOL: f64 = 1e-12;
 /// `q + 2πk` closest to `seed`.
 #[inline]
 pub fn nearest_turn(q: f64, seed: f64) -> f64 {
-    q + TWO_PI * ((seed - q) / TWO_PI).round()
+    q + TWO_PI * round_turns((seed - q) / TWO_PI)
+}
+
+/// `turns.round()`, without the call when `|turns| < 0.5` (a path's next sample, nearly always),
+/// where `round` gives zero with the sign of `turns`: the same bits either way. (`round` is a
+/// library call on x86-64 without SSE4.1, ~25 instructions.)
+#[inline]
+fn round_turns(turns: f64) -> f64 {
+    if turns.abs() < 0.5 {
+        0.0f64.copysign(turns)
+    } else {
+        turns.round()
+    }
 }
 
 /// `q + 2πk` within `[lower, upper]` closest to `seed`, if any.
@@ -570,7 +613,7 @@ pub fn nearest_turn_within(q: f64, seed: f64, lower: f64, upper: f64) -> Option<
     if k_min > k_max {
         return None;
     }
-    let k = ((seed - q) / TWO_PI).round().clamp(k_min, k_max);
+    let k = round_turns((seed - q) / TWO_PI).clamp(k_min, k_max);
     Some((q + TWO_PI * k).clamp(lower, upper))
 }
 
@@ -613,4 +656,23 @@ fn closest_point_between_lines(
     let s = (b * e - c * d) / den;
     let t = (a * e - b * d) / den;
     Some(((p1 + u1 * s) + (p2 + u2 * t)) * 0.5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_turns_is_round_to_the_bit() {
+        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, -2.5, 1e300, -1e-300, f64::INFINITY, f64::NEG_INFINITY];
+        values.extend([0.5f64, 1.5, 2.5].iter().flat_map(|&h| {
+            let (up, down) = (f64::from_bits(h.to_bits() + 1), f64::from_bits(h.to_bits() - 1));
+            [up, down, -up, -down]
+        }));
+        values.extend((-4000..=4000).map(|i| i as f64 * 1.37e-3));
+        for v in values {
+            assert_eq!(round_turns(v).to_bits(), v.round().to_bits(), "{v:e}");
+        }
+        assert!(round_turns(f64::NAN).is_nan());
+    }
 }

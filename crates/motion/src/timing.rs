@@ -28,6 +28,7 @@ use crate::geometry::GeometricPath;
 use crate::MotionError;
 use ps_dynamics::central_differences;
 use ps_kinematics::{ArmIk, Config, IkFailure};
+use nalgebra::{Matrix3, Vector3};
 use ps_model::Pose;
 
 /// What to do when the programmed speed would drive a joint past its speed limit.
@@ -581,6 +582,86 @@ pub struct MotionPlanner<'a> {
     start_seed: Option<Vec<f64>>,
 }
 
+/// The IK targets of one placement's timing nodes, in the products (and their order) of
+/// [`MotionPlanner::solve_pose`] and [`ps_kinematics::OpwSolver::solve_config`], so the same bits:
+/// `tip_in_base = (wobj_in_base ∘ tcp_in_wobj) ∘ flange_in_tcp` and, for an OPW arm,
+/// `(base_in_opw_base ∘ tip_in_base) ∘ opw_flange_in_tip`. Every rotation in these products, and
+/// each rotation times the constant translation after it, depends only on the TCP rotation:
+/// while consecutive nodes have bitwise the same one (a stretch of constant tool orientation)
+/// they are reused, and a node costs two rotations of a vector instead of four pose products.
+struct NodeTargets<'p> {
+    wobj_in_base: &'p Pose,
+    flange_in_tcp: &'p Pose,
+    /// `base_in_opw_base` and `opw_flange_in_tip` of an OPW arm.
+    opw_frames: Option<(&'p Pose, &'p Pose)>,
+    /// The TCP rotation the products below belong to (`None` before the first node).
+    tcp_rotation: Option<Matrix3<f64>>,
+    /// `(wobj_in_base ∘ tcp_in_wobj).rotation`, it times `flange_in_tcp.translation`, and the
+    /// tip rotation (it times `flange_in_tcp.rotation`).
+    tcp_rotation_in_base: Matrix3<f64>,
+    flange_offset_in_base: Vector3<f64>,
+    tip_rotation_in_base: Matrix3<f64>,
+    /// `(base_in_opw_base ∘ tip).rotation`, it times `opw_flange_in_tip.translation`, and the
+    /// OPW flange rotation (it times `opw_flange_in_tip.rotation`).
+    tip_rotation_in_opw_base: Matrix3<f64>,
+    opw_flange_offset_in_opw_base: Vector3<f64>,
+    opw_flange_rotation_in_opw_base: Matrix3<f64>,
+}
+
+impl<'p> NodeTargets<'p> {
+    fn new(ik: &'p ArmIk, wobj_in_base: &'p Pose, flange_in_tcp: &'p Pose) -> Self {
+        NodeTargets {
+            wobj_in_base,
+            flange_in_tcp,
+            opw_frames: match ik {
+                ArmIk::Opw(opw) => Some((opw.base_in_opw_base(), opw.opw_flange_in_tip())),
+                ArmIk::Numerical { .. } => None,
+            },
+            tcp_rotation: None,
+            tcp_rotation_in_base: Matrix3::identity(),
+            flange_offset_in_base: Vector3::zeros(),
+            tip_rotation_in_base: Matrix3::identity(),
+            tip_rotation_in_opw_base: Matrix3::identity(),
+            opw_flange_offset_in_opw_base: Vector3::zeros(),
+            opw_flange_rotation_in_opw_base: Matrix3::identity(),
+        }
+    }
+
+    /// The tip (flange) pose in the base and, for an OPW arm, the OPW flange in the OPW base,
+    /// for the TCP pose `tcp_in_wobj`.
+    #[inline]
+    fn at(&mut self, tcp_in_wobj: &Pose) -> (Pose, Option<Pose>) {
+        let same_rotation = self.tcp_rotation.is_some_and(|r| {
+            r.iter()
+                .zip(tcp_in_wobj.rotation.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        });
+        let wobj = self.wobj_in_base;
+        if !same_rotation {
+            self.tcp_rotation = Some(tcp_in_wobj.rotation);
+            self.tcp_rotation_in_base = wobj.rotation * tcp_in_wobj.rotation;
+            self.flange_offset_in_base = self.tcp_rotation_in_base * self.flange_in_tcp.translation;
+            self.tip_rotation_in_base = self.tcp_rotation_in_base * self.flange_in_tcp.rotation;
+            if let Some((base_in_opw_base, opw_flange_in_tip)) = self.opw_frames {
+                self.tip_rotation_in_opw_base = base_in_opw_base.rotation * self.tip_rotation_in_base;
+                self.opw_flange_offset_in_opw_base = self.tip_rotation_in_opw_base * opw_flange_in_tip.translation;
+                self.opw_flange_rotation_in_opw_base = self.tip_rotation_in_opw_base * opw_flange_in_tip.rotation;
+            }
+        }
+        // Pose::compose's translation: rotation * translation + translation.
+        let tcp_in_base = wobj.rotation * tcp_in_wobj.translation + wobj.translation;
+        let tip_in_base = Pose::new(self.tip_rotation_in_base, self.flange_offset_in_base + tcp_in_base);
+        let opw_flange = self.opw_frames.map(|(base_in_opw_base, _)| {
+            let tip_in_opw_base = base_in_opw_base.rotation * tip_in_base.translation + base_in_opw_base.translation;
+            Pose::new(
+                self.opw_flange_rotation_in_opw_base,
+                self.opw_flange_offset_in_opw_base + tip_in_opw_base,
+            )
+        });
+        (tip_in_base, opw_flange)
+    }
+}
+
 impl<'a> MotionPlanner<'a> {
     /// Times the path within the motors' torque too (see [`TorqueLimits`]), when
     /// `options.torque_policy` is `SlowDown`.
@@ -789,33 +870,65 @@ impl<'a> MotionPlanner<'a> {
         let target = wobj_in_base.compose(tcp_in_wobj).compose(&self.flange_in_tcp);
         self.ik
             .solve_near(&target, self.options.config, seed, tracking, q)
-            .map_err(|e| match e {
-                IkFailure::Unreachable => {
-                    let tcp = wobj_in_base.compose(tcp_in_wobj).translation;
-                    PathFailure::Unreachable {
-                        point,
-                        s,
-                        position: [tcp.x, tcp.y, tcp.z],
-                    }
+            .map_err(|e| self.path_failure(e, wobj_in_base, tcp_in_wobj, s, point))
+    }
+
+    /// Timing node `j`'s IK near `seed` at the placement of `targets`: the same result, to the
+    /// last bit, as [`Self::solve_pose`] with the node's TCP pose, with fewer products (see
+    /// [`NodeTargets`]).
+    #[inline]
+    fn solve_node(
+        &self,
+        targets: &mut NodeTargets,
+        j: usize,
+        seed: &[f64],
+        tracking: bool,
+        q: &mut [f64],
+    ) -> Result<ps_kinematics::Singularity, PathFailure> {
+        let tcp_in_wobj = &self.grid_tcp_in_wobj[j];
+        let s = self.grid_s[j];
+        let (tip_in_base, opw_flange_in_opw_base) = targets.at(tcp_in_wobj);
+        let result = match (self.ik, opw_flange_in_opw_base, <&[f64; 6]>::try_from(seed)) {
+            (ArmIk::Opw(opw), Some(target), Ok(seed6)) if q.len() == 6 => {
+                opw.solve_opw(&target, self.options.config, seed6, tracking).map(|sol| {
+                    q.copy_from_slice(&sol.q);
+                    sol.singularity
+                })
+            }
+            _ => self.ik.solve_near(&tip_in_base, self.options.config, seed, tracking, q),
+        };
+        result.map_err(|e| self.path_failure(e, targets.wobj_in_base, tcp_in_wobj, s, j))
+    }
+
+    /// The path failure of an IK failure at path position `s` (timing node or point `point`).
+    fn path_failure(&self, e: IkFailure, wobj_in_base: &Pose, tcp_in_wobj: &Pose, s: f64, point: usize) -> PathFailure {
+        match e {
+            IkFailure::Unreachable => {
+                let tcp = wobj_in_base.compose(tcp_in_wobj).translation;
+                PathFailure::Unreachable {
+                    point,
+                    s,
+                    position: [tcp.x, tcp.y, tcp.z],
                 }
-                IkFailure::WrongLength { dof, seed, out } => PathFailure::InvalidInput {
-                    detail: format!("IK seed has {seed} and output {out} values, the robot {dof} joints"),
-                },
-                IkFailure::JointLimit { axis, value } => {
-                    let (lower, upper) = match self.ik {
-                        ArmIk::Opw(o) => (o.lower[axis], o.upper[axis]),
-                        ArmIk::Numerical { lower, upper, .. } => (lower[axis], upper[axis]),
-                    };
-                    PathFailure::JointLimit {
-                        point,
-                        s,
-                        axis,
-                        value,
-                        lower,
-                        upper,
-                    }
+            }
+            IkFailure::WrongLength { dof, seed, out } => PathFailure::InvalidInput {
+                detail: format!("IK seed has {seed} and output {out} values, the robot {dof} joints"),
+            },
+            IkFailure::JointLimit { axis, value } => {
+                let (lower, upper) = match self.ik {
+                    ArmIk::Opw(o) => (o.lower[axis], o.upper[axis]),
+                    ArmIk::Numerical { lower, upper, .. } => (lower[axis], upper[axis]),
+                };
+                PathFailure::JointLimit {
+                    point,
+                    s,
+                    axis,
+                    value,
+                    lower,
+                    upper,
                 }
-            })
+            }
+        }
     }
 
     /// Times the path at the work-object pose and samples it into `ws`.
@@ -839,6 +952,7 @@ impl<'a> MotionPlanner<'a> {
         ws.tmp.clear();
         ws.tmp.resize(2 * dof, 0.0);
         let (seed, q) = ws.tmp.split_at_mut(dof);
+        let mut targets = NodeTargets::new(self.ik, wobj_in_base, &self.flange_in_tcp);
         if let Some(start) = &self.start_seed {
             seed.copy_from_slice(start);
         }
@@ -883,7 +997,7 @@ impl<'a> MotionPlanner<'a> {
                 ws.grid_q[j * dof..(j + 1) * dof].copy_from_slice(q);
                 continue;
             }
-            let sing = self.solve_pose(wobj_in_base, &self.grid_tcp_in_wobj[j], ws.grid_s[j], j, seed, j > 0, q)?;
+            let sing = self.solve_node(&mut targets, j, seed, j > 0, q)?;
             if sing.wrist || sing.shoulder {
                 return Err(PathFailure::Singularity {
                     point: j,

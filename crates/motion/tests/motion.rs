@@ -356,3 +356,34 @@ fn ramps_to_and_from_stops_are_jerk_limited() {
     // The S-curve ramps take longer than the trapezoidal ones.
     assert!(limited.cycle_time() > unlimited.cycle_time());
 }
+
+/// The timing grid's IK (targets built from products reused along constant tool orientation)
+/// gives, to the last bit, the joint values of the one-pose entry point `solve_at` seeded the
+/// same way, at placements with and without yaw; and the ISO cube really exercises the reuse.
+#[test]
+fn grid_ik_is_bit_identical_to_solving_each_node_alone() {
+    let s = setup();
+    let spec = PathSpec::bundled_iso_cube();
+    let path = GeometricPath::new(&spec).unwrap();
+    let planner = MotionPlanner::new(&path, &s.ik, &s.limits, &s.tool.tcp_in_flange, MotionOptions::default()).unwrap();
+    let mut ws = MotionWorkspace::default();
+    for (at, yaw_deg) in [(AT, 0.0), ([0.65, 0.15, 0.45], 30.0), ([0.6, -0.35, 0.6], -75.0)] {
+        let wobj = work_object_pose(at, f64::to_radians(yaw_deg));
+        planner.plan(&wobj, &mut ws).unwrap();
+        let m = ws.grid_s.len();
+        assert!(m > 500, "{m} nodes");
+        let (mut q, mut same_rotation) = ([0.0; 6], 0);
+        for j in 1..m {
+            let seed = &ws.grid_q[(j - 1) * 6..j * 6];
+            planner.solve_at(&wobj, ws.grid_s[j], j, seed, true, &mut q).unwrap();
+            let grid = &ws.grid_q[j * 6..(j + 1) * 6];
+            assert!(
+                q.iter().zip(grid).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "node {j} at {at:?}, yaw {yaw_deg}: {q:?} != {grid:?}"
+            );
+            let (r0, r1) = (path.pose_at(ws.grid_s[j - 1]).rotation, path.pose_at(ws.grid_s[j]).rotation);
+            same_rotation += r0.iter().zip(r1.iter()).all(|(a, b)| a.to_bits() == b.to_bits()) as usize;
+        }
+        assert!(same_rotation > m / 2, "only {same_rotation} of {m} nodes keep the rotation");
+    }
+}
