@@ -664,7 +664,18 @@ mod tests {
 
     #[test]
     fn round_turns_is_round_to_the_bit() {
-        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, -2.5, 1e300, -1e-300, f64::INFINITY, f64::NEG_INFINITY];
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            1e300,
+            -1e-300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
         values.extend([0.5f64, 1.5, 2.5].iter().flat_map(|&h| {
             let (up, down) = (f64::from_bits(h.to_bits() + 1), f64::from_bits(h.to_bits() - 1));
             [up, down, -up, -down]

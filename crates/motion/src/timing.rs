@@ -26,9 +26,9 @@
 
 use crate::geometry::GeometricPath;
 use crate::MotionError;
+use nalgebra::{Matrix3, Vector3};
 use ps_dynamics::central_differences;
 use ps_kinematics::{ArmIk, Config, IkFailure};
-use nalgebra::{Matrix3, Vector3};
 use ps_model::Pose;
 
 /// What to do when the programmed speed would drive a joint past its speed limit.
@@ -586,24 +586,35 @@ pub struct MotionPlanner<'a> {
 /// [`MotionPlanner::solve_pose`] and [`ps_kinematics::OpwSolver::solve_config`], so the same bits:
 /// `tip_in_base = (wobj_in_base ∘ tcp_in_wobj) ∘ flange_in_tcp` and, for an OPW arm,
 /// `(base_in_opw_base ∘ tip_in_base) ∘ opw_flange_in_tip`. Every rotation in these products, and
-/// each rotation times the constant translation after it, depends only on the TCP rotation:
-/// while consecutive nodes have bitwise the same one (a stretch of constant tool orientation)
-/// they are reused, and a node costs two rotations of a vector instead of four pose products.
+/// each rotation times the constant translation after it, depends only on the TCP rotation, so
+/// they are kept for the last few TCP rotations (bitwise): along constant tool orientation a node
+/// then costs two rotations of a vector instead of four pose products. (The path's slerp gives
+/// a handful of last-bit variants of one orientation, alternating: hence several entries.)
 struct NodeTargets<'p> {
     wobj_in_base: &'p Pose,
     flange_in_tcp: &'p Pose,
     /// `base_in_opw_base` and `opw_flange_in_tip` of an OPW arm.
     opw_frames: Option<(&'p Pose, &'p Pose)>,
-    /// The TCP rotation the products below belong to (`None` before the first node).
-    tcp_rotation: Option<Matrix3<f64>>,
-    /// `(wobj_in_base ∘ tcp_in_wobj).rotation`, it times `flange_in_tcp.translation`, and the
-    /// tip rotation (it times `flange_in_tcp.rotation`).
-    tcp_rotation_in_base: Matrix3<f64>,
+    entries: [Option<RotationProducts>; NODE_TARGET_ROTATIONS],
+    /// The entry used last (looked at first) and the one to replace next.
+    last: usize,
+    next: usize,
+}
+
+/// TCP rotations whose products [`NodeTargets`] keeps (the bundled ISO cube has 14 bitwise
+/// variants of its one orientation, most nodes use a few of them).
+const NODE_TARGET_ROTATIONS: usize = 8;
+
+/// The products of one TCP rotation (see [`NodeTargets`]).
+#[derive(Clone, Copy)]
+struct RotationProducts {
+    tcp_rotation: Matrix3<f64>,
+    /// `(wobj_in_base ∘ tcp_in_wobj).rotation` times `flange_in_tcp.translation`, and the tip
+    /// rotation in the base (it times `flange_in_tcp.rotation`).
     flange_offset_in_base: Vector3<f64>,
     tip_rotation_in_base: Matrix3<f64>,
-    /// `(base_in_opw_base ∘ tip).rotation`, it times `opw_flange_in_tip.translation`, and the
-    /// OPW flange rotation (it times `opw_flange_in_tip.rotation`).
-    tip_rotation_in_opw_base: Matrix3<f64>,
+    /// `(base_in_opw_base ∘ tip).rotation` times `opw_flange_in_tip.translation`, and the OPW
+    /// flange rotation (it times `opw_flange_in_tip.rotation`).
     opw_flange_offset_in_opw_base: Vector3<f64>,
     opw_flange_rotation_in_opw_base: Matrix3<f64>,
 }
@@ -617,45 +628,71 @@ impl<'p> NodeTargets<'p> {
                 ArmIk::Opw(opw) => Some((opw.base_in_opw_base(), opw.opw_flange_in_tip())),
                 ArmIk::Numerical { .. } => None,
             },
-            tcp_rotation: None,
-            tcp_rotation_in_base: Matrix3::identity(),
-            flange_offset_in_base: Vector3::zeros(),
-            tip_rotation_in_base: Matrix3::identity(),
-            tip_rotation_in_opw_base: Matrix3::identity(),
-            opw_flange_offset_in_opw_base: Vector3::zeros(),
-            opw_flange_rotation_in_opw_base: Matrix3::identity(),
+            entries: [None; NODE_TARGET_ROTATIONS],
+            last: 0,
+            next: 0,
         }
+    }
+
+    fn same_bits(a: &Matrix3<f64>, b: &Matrix3<f64>) -> bool {
+        a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    /// The products of `tcp_rotation`, from the entries or computed (replacing the oldest).
+    #[inline]
+    fn products(&mut self, tcp_rotation: &Matrix3<f64>) -> RotationProducts {
+        if let Some(e) = self.entries[self.last] {
+            if Self::same_bits(&e.tcp_rotation, tcp_rotation) {
+                return e;
+            }
+        }
+        for (k, e) in self.entries.iter().enumerate() {
+            if let Some(e) = e {
+                if Self::same_bits(&e.tcp_rotation, tcp_rotation) {
+                    self.last = k;
+                    return *e;
+                }
+            }
+        }
+        let tcp_rotation_in_base = self.wobj_in_base.rotation * tcp_rotation;
+        let tip_rotation_in_base = tcp_rotation_in_base * self.flange_in_tcp.rotation;
+        let (opw_flange_offset_in_opw_base, opw_flange_rotation_in_opw_base) = match self.opw_frames {
+            Some((base_in_opw_base, opw_flange_in_tip)) => {
+                let tip_rotation_in_opw_base = base_in_opw_base.rotation * tip_rotation_in_base;
+                (
+                    tip_rotation_in_opw_base * opw_flange_in_tip.translation,
+                    tip_rotation_in_opw_base * opw_flange_in_tip.rotation,
+                )
+            }
+            None => (Vector3::zeros(), Matrix3::identity()),
+        };
+        let e = RotationProducts {
+            tcp_rotation: *tcp_rotation,
+            flange_offset_in_base: tcp_rotation_in_base * self.flange_in_tcp.translation,
+            tip_rotation_in_base,
+            opw_flange_offset_in_opw_base,
+            opw_flange_rotation_in_opw_base,
+        };
+        self.entries[self.next] = Some(e);
+        self.last = self.next;
+        self.next = (self.next + 1) % NODE_TARGET_ROTATIONS;
+        e
     }
 
     /// The tip (flange) pose in the base and, for an OPW arm, the OPW flange in the OPW base,
     /// for the TCP pose `tcp_in_wobj`.
     #[inline]
     fn at(&mut self, tcp_in_wobj: &Pose) -> (Pose, Option<Pose>) {
-        let same_rotation = self.tcp_rotation.is_some_and(|r| {
-            r.iter()
-                .zip(tcp_in_wobj.rotation.iter())
-                .all(|(a, b)| a.to_bits() == b.to_bits())
-        });
+        let e = self.products(&tcp_in_wobj.rotation);
         let wobj = self.wobj_in_base;
-        if !same_rotation {
-            self.tcp_rotation = Some(tcp_in_wobj.rotation);
-            self.tcp_rotation_in_base = wobj.rotation * tcp_in_wobj.rotation;
-            self.flange_offset_in_base = self.tcp_rotation_in_base * self.flange_in_tcp.translation;
-            self.tip_rotation_in_base = self.tcp_rotation_in_base * self.flange_in_tcp.rotation;
-            if let Some((base_in_opw_base, opw_flange_in_tip)) = self.opw_frames {
-                self.tip_rotation_in_opw_base = base_in_opw_base.rotation * self.tip_rotation_in_base;
-                self.opw_flange_offset_in_opw_base = self.tip_rotation_in_opw_base * opw_flange_in_tip.translation;
-                self.opw_flange_rotation_in_opw_base = self.tip_rotation_in_opw_base * opw_flange_in_tip.rotation;
-            }
-        }
         // Pose::compose's translation: rotation * translation + translation.
         let tcp_in_base = wobj.rotation * tcp_in_wobj.translation + wobj.translation;
-        let tip_in_base = Pose::new(self.tip_rotation_in_base, self.flange_offset_in_base + tcp_in_base);
+        let tip_in_base = Pose::new(e.tip_rotation_in_base, e.flange_offset_in_base + tcp_in_base);
         let opw_flange = self.opw_frames.map(|(base_in_opw_base, _)| {
             let tip_in_opw_base = base_in_opw_base.rotation * tip_in_base.translation + base_in_opw_base.translation;
             Pose::new(
-                self.opw_flange_rotation_in_opw_base,
-                self.opw_flange_offset_in_opw_base + tip_in_opw_base,
+                e.opw_flange_rotation_in_opw_base,
+                e.opw_flange_offset_in_opw_base + tip_in_opw_base,
             )
         });
         (tip_in_base, opw_flange)

@@ -367,12 +367,24 @@ fn grid_ik_is_bit_identical_to_solving_each_node_alone() {
     let path = GeometricPath::new(&spec).unwrap();
     let planner = MotionPlanner::new(&path, &s.ik, &s.limits, &s.tool.tcp_in_flange, MotionOptions::default()).unwrap();
     let mut ws = MotionWorkspace::default();
-    for (at, yaw_deg) in [(AT, 0.0), ([0.65, 0.15, 0.45], 30.0), ([0.6, -0.35, 0.6], -75.0)] {
+    let mut planned = 0;
+    for (at, yaw_deg) in [
+        (AT, 0.0),
+        (AT, 8.0),
+        (AT, -10.0),
+        ([-0.2, -0.8, 0.5], 0.0),
+        ([-0.2, -0.8, 0.5], 15.0),
+        ([-0.2, -0.8, 0.5], -20.0),
+        ([0.3, -0.7, 0.4], 25.0),
+    ] {
         let wobj = work_object_pose(at, f64::to_radians(yaw_deg));
-        planner.plan(&wobj, &mut ws).unwrap();
+        if planner.plan(&wobj, &mut ws).is_err() {
+            continue; // infeasible placement: nothing to compare
+        }
+        planned += 1;
         let m = ws.grid_s.len();
         assert!(m > 500, "{m} nodes");
-        let (mut q, mut same_rotation) = ([0.0; 6], 0);
+        let (mut q, mut rotations) = ([0.0; 6], Vec::<[u64; 9]>::new());
         for j in 1..m {
             let seed = &ws.grid_q[(j - 1) * 6..j * 6];
             planner.solve_at(&wobj, ws.grid_s[j], j, seed, true, &mut q).unwrap();
@@ -381,9 +393,18 @@ fn grid_ik_is_bit_identical_to_solving_each_node_alone() {
                 q.iter().zip(grid).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "node {j} at {at:?}, yaw {yaw_deg}: {q:?} != {grid:?}"
             );
-            let (r0, r1) = (path.pose_at(ws.grid_s[j - 1]).rotation, path.pose_at(ws.grid_s[j]).rotation);
-            same_rotation += r0.iter().zip(r1.iter()).all(|(a, b)| a.to_bits() == b.to_bits()) as usize;
+            let r = path.pose_at(ws.grid_s[j]).rotation;
+            let bits: [u64; 9] = std::array::from_fn(|i| r.as_slice()[i].to_bits());
+            if !rotations.contains(&bits) {
+                rotations.push(bits);
+            }
         }
-        assert!(same_rotation > m / 2, "only {same_rotation} of {m} nodes keep the rotation");
+        // Few distinct TCP rotations (bitwise) over many nodes: the reuse is exercised.
+        assert!(
+            rotations.len() < m / 10,
+            "{} distinct rotations at {m} nodes",
+            rotations.len()
+        );
     }
+    assert!(planned >= 4, "only {planned} placements planned");
 }
