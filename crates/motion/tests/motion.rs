@@ -358,3 +358,55 @@ fn ramps_to_and_from_stops_are_jerk_limited() {
     // The S-curve ramps take longer than the trapezoidal ones.
     assert!(limited.cycle_time() > unlimited.cycle_time());
 }
+
+/// The timing grid's IK (targets built from products reused along constant tool orientation)
+/// gives, to the last bit, the joint values of the one-pose entry point `solve_at` seeded the
+/// same way, at placements with and without yaw; and the ISO cube really exercises the reuse.
+#[test]
+fn grid_ik_is_bit_identical_to_solving_each_node_alone() {
+    let s = setup();
+    let spec = PathSpec::bundled_iso_cube();
+    let path = GeometricPath::new(&spec).unwrap();
+    let planner = MotionPlanner::new(&path, &s.ik, &s.limits, &s.tool.tcp_in_flange, MotionOptions::default()).unwrap();
+    let mut ws = MotionWorkspace::default();
+    let mut planned = 0;
+    for (at, yaw_deg) in [
+        (AT, 0.0),
+        (AT, 8.0),
+        (AT, -10.0),
+        ([-0.2, -0.8, 0.5], 0.0),
+        ([-0.2, -0.8, 0.5], 15.0),
+        ([-0.2, -0.8, 0.5], -20.0),
+        ([0.3, -0.7, 0.4], 25.0),
+    ] {
+        let wobj = work_object_pose(at, f64::to_radians(yaw_deg));
+        if planner.plan(&wobj, &mut ws).is_err() {
+            continue; // infeasible placement: nothing to compare
+        }
+        planned += 1;
+        let m = ws.grid_s.len();
+        assert!(m > 500, "{m} nodes");
+        let (mut q, mut rotations) = ([0.0; 6], Vec::<[u64; 9]>::new());
+        for j in 1..m {
+            let seed = &ws.grid_q[(j - 1) * 6..j * 6];
+            planner.solve_at(&wobj, ws.grid_s[j], j, seed, true, &mut q).unwrap();
+            let grid = &ws.grid_q[j * 6..(j + 1) * 6];
+            assert!(
+                q.iter().zip(grid).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "node {j} at {at:?}, yaw {yaw_deg}: {q:?} != {grid:?}"
+            );
+            let r = path.pose_at(ws.grid_s[j]).rotation;
+            let bits: [u64; 9] = std::array::from_fn(|i| r.as_slice()[i].to_bits());
+            if !rotations.contains(&bits) {
+                rotations.push(bits);
+            }
+        }
+        // Few distinct TCP rotations (bitwise) over many nodes: the reuse is exercised.
+        assert!(
+            rotations.len() < m / 10,
+            "{} distinct rotations at {m} nodes",
+            rotations.len()
+        );
+    }
+    assert!(planned >= 4, "only {planned} placements planned");
+}
