@@ -6,8 +6,9 @@
 
 use crate::DynamicsError;
 use nalgebra::{DMatrix, Matrix3, Vector3};
+use ps_kinematics::fk::ChainJoint;
 use ps_kinematics::Chain;
-use ps_model::{Inertial, JointKind, Pose, Robot, Tool};
+use ps_model::{Axis, Inertial, JointKind, Robot, Tool};
 
 /// Standard gravity (m/s²).
 pub const STANDARD_GRAVITY: f64 = 9.81;
@@ -28,21 +29,125 @@ pub struct DynamicsModel {
     bodies: Vec<BodyDyn>,
     axes: Vec<Vector3<f64>>,
     kinds: Vec<JointKind>,
+    /// How each joint is evaluated, decided once here rather than at every call.
+    frames: Vec<JointFrame>,
     /// Gravity vector in the base frame (m/s²); default (0, 0, -9.81).
     pub gravity_in_base: Vector3<f64>,
+}
+
+/// What a joint's transform is made of, decided when the model is built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum JointFrame {
+    /// A revolute joint about the principal axis `axis` (0 = x, 1 = y, 2 = z) of a frame whose
+    /// origin rotation is the identity (every joint of the bundled robots): the rotation is
+    /// applied with two products per component instead of a 3x3 product, the same numbers bit for
+    /// bit, since the 3x3 product's other terms are exact zeros and ones.
+    PrincipalRevolute { axis: usize, translation: Vector3<f64> },
+    /// Anything else (an origin rotation, a general axis, a prismatic joint): the 3x3 product.
+    General,
+}
+
+/// A joint's rotation (body k in body k-1) at one joint value.
+#[derive(Clone, Copy, Debug)]
+enum JointRotation {
+    /// About principal axis `axis` (0 = x, 1 = y, 2 = z) by an angle of sine `s`, cosine `c`.
+    Principal { axis: usize, s: f64, c: f64 },
+    Matrix(Matrix3<f64>),
+}
+
+impl JointRotation {
+    /// `R v`: a child-frame vector in the parent frame.
+    #[inline(always)]
+    fn apply(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        match *self {
+            JointRotation::Principal { axis, s, c } => {
+                let (j, l) = other_axes(axis);
+                let mut r = *v;
+                r[j] = c * v[j] - s * v[l];
+                r[l] = s * v[j] + c * v[l];
+                r
+            }
+            JointRotation::Matrix(m) => m * v,
+        }
+    }
+
+    /// `Rᵀ v`: a parent-frame vector in the child frame.
+    #[inline(always)]
+    fn apply_transpose(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        match *self {
+            JointRotation::Principal { axis, s, c } => {
+                let (j, l) = other_axes(axis);
+                let mut r = *v;
+                r[j] = c * v[j] + s * v[l];
+                r[l] = c * v[l] - s * v[j];
+                r
+            }
+            // The transpose materialised, as `Matrix3 * Vector3` sums it (same bits as before).
+            JointRotation::Matrix(m) => m.transpose() * v,
+        }
+    }
+}
+
+/// The two axes after `axis` in cyclic order (x -> y, z; y -> z, x; z -> x, y).
+#[inline(always)]
+fn other_axes(axis: usize) -> (usize, usize) {
+    match axis {
+        0 => (1, 2),
+        1 => (2, 0),
+        _ => (0, 1),
+    }
+}
+
+/// `v + e_axis * x` when `z` is the principal unit vector `e_axis`: the same bits as `v + z * x`
+/// (the other components add an exact zero).
+#[inline(always)]
+fn add_along(v: &Vector3<f64>, axis: Option<usize>, z: &Vector3<f64>, x: f64) -> Vector3<f64> {
+    match axis {
+        Some(i) => {
+            let mut r = *v;
+            r[i] += x;
+            r
+        }
+        None => v + z * x,
+    }
+}
+
+/// `v x (z * x)`, specialised like [`add_along`].
+#[inline(always)]
+fn cross_along(v: &Vector3<f64>, axis: Option<usize>, z: &Vector3<f64>, x: f64) -> Vector3<f64> {
+    match axis {
+        Some(i) => {
+            // v x e_i = v_l e_j - v_j e_l for the cyclic (i, j, l).
+            let (j, l) = other_axes(i);
+            let mut r = Vector3::zeros();
+            r[j] = v[l] * x;
+            r[l] = -(v[j] * x);
+            r
+        }
+        None => v.cross(&(z * x)),
+    }
+}
+
+/// `v . z`, specialised like [`add_along`].
+#[inline(always)]
+fn project(v: &Vector3<f64>, axis: Option<usize>, z: &Vector3<f64>) -> f64 {
+    match axis {
+        Some(i) => v[i],
+        None => v.dot(z),
+    }
 }
 
 /// Per-thread scratch for [`rnea`] and friends.
 #[derive(Clone, Debug)]
 pub struct DynamicsData {
-    /// Body k in body k-1 (index k-1).
-    joint_in_parent: Vec<Pose>,
+    /// Rotation of body k in body k-1 (index k-1).
+    rotation: Vec<JointRotation>,
+    /// Origin of body k in body k-1 (index k-1).
+    translation: Vec<Vector3<f64>>,
     omega: Vec<Vector3<f64>>,
     domega: Vec<Vector3<f64>>,
     /// Linear acceleration of the body frame origin (gravity included).
     acc: Vec<Vector3<f64>>,
-    force: Vec<Vector3<f64>>,
-    torque: Vec<Vector3<f64>>,
     zero: Vec<f64>,
     unit: Vec<f64>,
     column: Vec<f64>,
@@ -63,12 +168,41 @@ impl DynamicsModel {
                 body_dyn(&inertial)
             })
             .collect();
+        let chain = Chain::new(robot);
+        let frames = chain.joints.iter().map(joint_frame).collect();
         DynamicsModel {
-            chain: Chain::new(robot),
+            chain,
             bodies,
             axes: robot.joints.iter().map(|j| j.axis.vector()).collect(),
             kinds: robot.joints.iter().map(|j| j.kind).collect(),
+            frames,
             gravity_in_base: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
+        }
+    }
+
+    /// The principal axis (0 = x, 1 = y, 2 = z) joint `k` (1-based) moves along or about, if it is one.
+    #[inline(always)]
+    fn principal_axis(&self, k: usize) -> Option<usize> {
+        match self.chain.joints[k - 1].axis {
+            Axis::X => Some(0),
+            Axis::Y => Some(1),
+            Axis::Z => Some(2),
+            Axis::General(_) => None,
+        }
+    }
+
+    /// Joint `k`'s (1-based) rotation and origin in its parent at joint value `q`.
+    #[inline(always)]
+    fn joint_rotation(&self, k: usize, q: f64) -> (JointRotation, Vector3<f64>) {
+        match self.frames[k - 1] {
+            JointFrame::PrincipalRevolute { axis, translation } => {
+                let (s, c) = q.sin_cos();
+                (JointRotation::Principal { axis, s, c }, translation)
+            }
+            JointFrame::General => {
+                let x = self.chain.joint_transform(k, q);
+                (JointRotation::Matrix(x.rotation), x.translation)
+            }
         }
     }
 
@@ -90,16 +224,33 @@ impl DynamicsModel {
     pub fn new_data(&self) -> DynamicsData {
         let n = self.dof();
         DynamicsData {
-            joint_in_parent: vec![Pose::IDENTITY; n],
+            rotation: vec![JointRotation::Matrix(Matrix3::identity()); n],
+            translation: vec![Vector3::zeros(); n],
             omega: vec![Vector3::zeros(); n + 1],
             domega: vec![Vector3::zeros(); n + 1],
             acc: vec![Vector3::zeros(); n + 1],
-            force: vec![Vector3::zeros(); n + 1],
-            torque: vec![Vector3::zeros(); n + 1],
             zero: vec![0.0; n],
             unit: vec![0.0; n],
             column: vec![0.0; n],
         }
+    }
+}
+
+fn joint_frame(j: &ChainJoint) -> JointFrame {
+    let axis = match j.axis {
+        Axis::X => 0,
+        Axis::Y => 1,
+        Axis::Z => 2,
+        Axis::General(_) => return JointFrame::General,
+    };
+    // Exactly the identity: then `rotate_local` builds a matrix of c, ±s, 0 and 1 only.
+    if j.kind == JointKind::Revolute && j.origin.rotation == Matrix3::identity() {
+        JointFrame::PrincipalRevolute {
+            axis,
+            translation: j.origin.translation,
+        }
+    } else {
+        JointFrame::General
     }
 }
 
@@ -237,19 +388,27 @@ pub fn rnea_parts(
         tau[k..].iter_mut().for_each(|t| *t = 0.0);
         for j in (1..=k).rev() {
             if j < k {
-                let x = &data.joint_in_parent[j]; // body j+1 in body j
-                let f_c = x.rotation * f;
-                nn = x.rotation * nn + x.translation.cross(&f_c);
+                // Body j+1 in body j.
+                let (r, p) = (&data.rotation[j], &data.translation[j]);
+                let f_c = r.apply(&f);
+                nn = r.apply(&nn) + p.cross(&f_c);
                 f = f_c;
             }
-            let z = model.axes[j - 1];
-            tau[j - 1] = match model.kinds[j - 1] {
-                JointKind::Revolute => nn.dot(&z),
-                JointKind::Prismatic => f.dot(&z),
-            };
+            tau[j - 1] = joint_torque(model, j, &f, &nn);
         }
     }
     Ok(())
+}
+
+/// The torque (revolute) or force (prismatic) joint `k` (1-based) transmits when the wrench on
+/// body `k` about its origin is (`f`, `nn`).
+#[inline(always)]
+fn joint_torque(model: &DynamicsModel, k: usize, f: &Vector3<f64>, nn: &Vector3<f64>) -> f64 {
+    let (axis, z) = (model.principal_axis(k), &model.axes[k - 1]);
+    match model.kinds[k - 1] {
+        JointKind::Revolute => project(nn, axis, z),
+        JointKind::Prismatic => project(f, axis, z),
+    }
 }
 
 /// Velocities and accelerations of every body (gravity as an upward base acceleration) into
@@ -279,29 +438,30 @@ fn forward_pass(
     data.domega[0] = Vector3::zeros();
     data.acc[0] = -gravity_in_base;
     for k in 1..=n {
-        let x = model.chain.joint_transform(k, q[k - 1]);
-        let rt = x.rotation.transpose();
-        let p = x.translation;
+        let (r, p) = model.joint_rotation(k, q[k - 1]);
         let (w0, dw0, a0) = (data.omega[k - 1], data.domega[k - 1], data.acc[k - 1]);
-        let z = model.axes[k - 1];
-        let a_origin = rt * (a0 + dw0.cross(&p) + w0.cross(&w0.cross(&p)));
-        let w_in = rt * w0;
-        let dw_in = rt * dw0;
+        let (axis, z) = (model.principal_axis(k), &model.axes[k - 1]);
+        let (qd_k, qdd_k) = (qd[k - 1], qdd[k - 1]);
+        let a_origin = r.apply_transpose(&(a0 + dw0.cross(&p) + w0.cross(&w0.cross(&p))));
+        let w_in = r.apply_transpose(&w0);
+        let dw_in = r.apply_transpose(&dw0);
         let (w, dw, a) = match model.kinds[k - 1] {
-            JointKind::Revolute => {
-                let w = w_in + z * qd[k - 1];
-                (w, dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])), a_origin)
-            }
+            JointKind::Revolute => (
+                add_along(&w_in, axis, z, qd_k),
+                add_along(&dw_in, axis, z, qdd_k) + cross_along(&w_in, axis, z, qd_k),
+                a_origin,
+            ),
             JointKind::Prismatic => (
                 w_in,
                 dw_in,
-                a_origin + w_in.cross(&(z * qd[k - 1])) * 2.0 + z * qdd[k - 1],
+                add_along(&(a_origin + cross_along(&w_in, axis, z, qd_k) * 2.0), axis, z, qdd_k),
             ),
         };
         data.omega[k] = w;
         data.domega[k] = dw;
         data.acc[k] = a;
-        data.joint_in_parent[k - 1] = x;
+        data.rotation[k - 1] = r;
+        data.translation[k - 1] = p;
     }
     Ok(())
 }
@@ -319,34 +479,113 @@ pub fn rnea_with_gravity(
     let n = model.dof();
     forward_pass(model, data, q, qd, qdd, gravity_in_base)?;
     check_lengths(n, &[("tau", tau.len())])?;
-    for k in 1..=n {
+    // Backward pass: each body's own wrench plus its child's (about each body origin).
+    let mut f_child = Vector3::zeros();
+    let mut n_child = Vector3::zeros();
+    for k in (1..=n).rev() {
         // Newton-Euler about the body origin: F = m a_c, N_origin = I_c dw + w x I_c w + c x F.
         let (w, dw, a) = (data.omega[k], data.domega[k], data.acc[k]);
         let b = &model.bodies[k - 1];
         let a_com = a + dw.cross(&b.com) + w.cross(&w.cross(&b.com));
-        let f = a_com * b.mass;
-        data.force[k] = f;
-        data.torque[k] = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
-    }
-    // Backward pass: accumulate child wrenches (about each body origin).
-    let mut f_child = Vector3::zeros();
-    let mut n_child = Vector3::zeros();
-    for k in (1..=n).rev() {
-        let mut f = data.force[k];
-        let mut nn = data.torque[k];
+        let mut f = a_com * b.mass;
+        let mut nn = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
         if k < n {
-            let x = &data.joint_in_parent[k]; // body k+1 in body k
-            let f_c = x.rotation * f_child;
+            // Body k+1 in body k.
+            let (r, p) = (&data.rotation[k], &data.translation[k]);
+            let f_c = r.apply(&f_child);
             f += f_c;
-            nn += x.rotation * n_child + x.translation.cross(&f_c);
+            nn += r.apply(&n_child) + p.cross(&f_c);
         }
-        let z = model.axes[k - 1];
-        tau[k - 1] = match model.kinds[k - 1] {
-            JointKind::Revolute => nn.dot(&z),
-            JointKind::Prismatic => f.dot(&z),
-        };
+        tau[k - 1] = joint_torque(model, k, &f, &nn);
         f_child = f;
         n_child = nn;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ps_model::{load_urdf, UrdfOptions};
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+    use std::path::Path;
+
+    fn bundled() -> Robot {
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
+        load_urdf(&urdf, &UrdfOptions::default()).unwrap()
+    }
+
+    /// The same model with every joint on the 3x3-product path (the code before the principal-axis
+    /// specialisation).
+    fn all_general(model: &DynamicsModel) -> DynamicsModel {
+        let mut general = model.clone();
+        general.frames.iter_mut().for_each(|f| *f = JointFrame::General);
+        general
+    }
+
+    /// Torques, mass matrix and per-part torques of `a` and `b` at random states, which must be
+    /// the very same numbers.
+    fn assert_same_bits(a: &DynamicsModel, b: &DynamicsModel) {
+        let n = a.dof();
+        let (mut da, mut db) = (a.new_data(), b.new_data());
+        let mut rng = SmallRng::seed_from_u64(14);
+        let parts: Vec<BodyPart> = (1..=n)
+            .map(|k| BodyPart {
+                body: k,
+                inertial: a.body_inertial(k),
+            })
+            .collect();
+        for _ in 0..200 {
+            let state: Vec<f64> = (0..3 * n).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let (q, qd, qdd) = (&state[..n], &state[n..2 * n], &state[2 * n..]);
+            let (mut ta, mut tb) = (vec![0.0; n], vec![0.0; n]);
+            rnea(a, &mut da, q, qd, qdd, &mut ta).unwrap();
+            rnea(b, &mut db, q, qd, qdd, &mut tb).unwrap();
+            assert_eq!(ta, tb, "rnea at q {q:?} qd {qd:?} qdd {qdd:?}");
+            let (mut ma, mut mb) = (DMatrix::zeros(n, n), DMatrix::zeros(n, n));
+            mass_matrix(a, &mut da, q, &mut ma).unwrap();
+            mass_matrix(b, &mut db, q, &mut mb).unwrap();
+            assert_eq!(ma, mb, "mass matrix at q {q:?}");
+            let (mut pa, mut pb) = (vec![vec![0.0; n]; n], vec![vec![0.0; n]; n]);
+            rnea_parts(a, &mut da, q, qd, qdd, &parts, &mut pa).unwrap();
+            rnea_parts(b, &mut db, q, qd, qdd, &parts, &mut pb).unwrap();
+            assert_eq!(pa, pb, "rnea_parts at q {q:?}");
+        }
+    }
+
+    #[test]
+    fn the_bundled_robot_takes_the_principal_axis_path_at_every_joint() {
+        let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        assert!(model
+            .frames
+            .iter()
+            .all(|f| matches!(f, JointFrame::PrincipalRevolute { .. })));
+    }
+
+    #[test]
+    fn the_principal_axis_path_gives_the_same_bits_as_the_3x3_product() {
+        let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        assert_same_bits(&model, &all_general(&model));
+    }
+
+    #[test]
+    fn mixed_joints_give_the_same_bits_as_the_3x3_product() {
+        // A joint with a rotated origin, one about a general axis, a prismatic one along a principal
+        // axis and one along a general axis, beside principal revolute joints.
+        let mut robot = bundled();
+        let tilted = *nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix();
+        robot.joints[1].origin_in_parent.rotation = tilted;
+        robot.joints[2].axis = Axis::from_unit(Vector3::new(0.0, -1.0, 0.0));
+        robot.joints[3].kind = JointKind::Prismatic;
+        robot.joints[5].kind = JointKind::Prismatic;
+        robot.joints[5].axis = Axis::from_unit(Vector3::new(1.0, 2.0, 2.0) / 3.0);
+        let model = DynamicsModel::new(&robot, Some(&Tool::bundled_default()));
+        let principal: Vec<bool> = model
+            .frames
+            .iter()
+            .map(|f| matches!(f, JointFrame::PrincipalRevolute { .. }))
+            .collect();
+        assert_eq!(principal, [true, false, false, false, true, false]);
+        assert_same_bits(&model, &all_general(&model));
+    }
 }
