@@ -20,6 +20,32 @@ struct BodyDyn {
     com: Vector3<f64>,
     /// Inertia about the centre of mass, body axes.
     inertia_com: Matrix3<f64>,
+    /// The products of inertia are exact zeros (most URDF bodies): `inertia_com * v` is then
+    /// the diagonal times `v`, the same bits (the skipped terms are exact zeros).
+    diagonal: bool,
+}
+
+impl BodyDyn {
+    /// `inertia_com * v`.
+    #[inline(always)]
+    fn inertia_times(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        if self.diagonal {
+            let i = &self.inertia_com;
+            Vector3::new(i[(0, 0)] * v.x, i[(1, 1)] * v.y, i[(2, 2)] * v.z)
+        } else {
+            self.inertia_com * v
+        }
+    }
+
+    /// Newton-Euler about the body origin for angular velocity `w`, angular acceleration `dw` and
+    /// origin acceleration `a` (body frame): `F = m a_c`, `N = I_c dw + w x I_c w + c x F`.
+    #[inline(always)]
+    fn wrench(&self, w: &Vector3<f64>, dw: &Vector3<f64>, a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let a_com = a + dw.cross(&self.com) + w.cross(&w.cross(&self.com));
+        let f = a_com * self.mass;
+        let nn = self.inertia_times(dw) + w.cross(&self.inertia_times(w)) + self.com.cross(&f);
+        (f, nn)
+    }
 }
 
 /// What inverse dynamics needs of a robot (plus tool), immutable and shared by threads.
@@ -259,6 +285,9 @@ fn body_dyn(i: &Inertial) -> BodyDyn {
         mass: i.mass,
         com: i.com,
         inertia_com: i.inertia_com,
+        diagonal: [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)]
+            .iter()
+            .all(|&ij| i.inertia_com[ij] == 0.0),
     }
 }
 
@@ -381,10 +410,7 @@ pub fn rnea_parts(
     for (part, tau) in parts.iter().zip(tau_parts.iter_mut()) {
         let b = body_dyn(&part.inertial);
         let k = part.body;
-        let (w, dw, a) = (data.omega[k], data.domega[k], data.acc[k]);
-        let a_com = a + dw.cross(&b.com) + w.cross(&w.cross(&b.com));
-        let mut f = a_com * b.mass;
-        let mut nn = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
+        let (mut f, mut nn) = b.wrench(&data.omega[k], &data.domega[k], &data.acc[k]);
         tau[k..].iter_mut().for_each(|t| *t = 0.0);
         for j in (1..=k).rev() {
             if j < k {
@@ -483,12 +509,7 @@ pub fn rnea_with_gravity(
     let mut f_child = Vector3::zeros();
     let mut n_child = Vector3::zeros();
     for k in (1..=n).rev() {
-        // Newton-Euler about the body origin: F = m a_c, N_origin = I_c dw + w x I_c w + c x F.
-        let (w, dw, a) = (data.omega[k], data.domega[k], data.acc[k]);
-        let b = &model.bodies[k - 1];
-        let a_com = a + dw.cross(&b.com) + w.cross(&w.cross(&b.com));
-        let mut f = a_com * b.mass;
-        let mut nn = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
+        let (mut f, mut nn) = model.bodies[k - 1].wrench(&data.omega[k], &data.domega[k], &data.acc[k]);
         if k < n {
             // Body k+1 in body k.
             let (r, p) = (&data.rotation[k], &data.translation[k]);
@@ -520,6 +541,7 @@ mod tests {
     fn all_general(model: &DynamicsModel) -> DynamicsModel {
         let mut general = model.clone();
         general.frames.iter_mut().for_each(|f| *f = JointFrame::General);
+        general.bodies.iter_mut().for_each(|b| b.diagonal = false);
         general
     }
 
@@ -560,6 +582,9 @@ mod tests {
             .frames
             .iter()
             .all(|f| matches!(f, JointFrame::PrincipalRevolute { .. })));
+        // Body 1 (link_1) has a product of inertia (ixz), bodies 2 to 5 none.
+        let diagonal: Vec<bool> = model.bodies.iter().map(|b| b.diagonal).collect();
+        assert_eq!(diagonal[..5], [false, true, true, true, true]);
     }
 
     #[test]
