@@ -109,17 +109,37 @@ fn friction_torque(a: &AxisParams, w: f64, sgn_w: f64) -> f64 {
     level * sgn_w + a.viscous * w
 }
 
+/// From this |x| on, `tanh(x)` is ±1 in f64: `1 - tanh(22) ≈ 1.6e-19` is far below half the
+/// spacing of doubles below 1 (`2^-54 ≈ 5.6e-17`), so ±1 is the correctly rounded value, and
+/// glibc's `tanh` returns exactly that from 22 on (its own cut-off) without computing.
+const TANH_SATURATION: f64 = 22.0;
+
+/// `tanh(x)`, the friction's smoothed sign, without the libm call where it saturates (most samples:
+/// a moving axis's motor speed is far beyond the smoothing width). The same value as `x.tanh()`.
+#[inline]
+fn smoothed_sign(x: f64) -> f64 {
+    if x.abs() >= TANH_SATURATION {
+        1.0f64.copysign(x)
+    } else {
+        x.tanh()
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct AxisParams {
     ratio: f64,
     efficiency: f64,
     rotor_inertia: f64,
+    /// `rotor_inertia · ratio`, hoisted: the product [`PowerModel::axis_power`] evaluates first.
+    rotor_inertia_ratio: f64,
     coulomb: f64,
     viscous: f64,
     /// Stribeck friction: (static minus Coulomb level, 1 / Stribeck speed), motor side.
     stribeck: Option<(f64, f64)>,
     kt: f64,
     resistance: f64,
+    /// `3 · resistance` (three phases), hoisted like `rotor_inertia_ratio`.
+    three_phase_resistance: f64,
     drive_loss: f64,
     rated: f64,
     peak: f64,
@@ -171,11 +191,13 @@ impl PowerModel {
                         ratio: a.gear_ratio,
                         efficiency: a.gear_efficiency,
                         rotor_inertia: a.rotor_inertia_kg_m2,
+                        rotor_inertia_ratio: a.rotor_inertia_kg_m2 * a.gear_ratio,
                         coulomb: a.coulomb_friction_nm,
                         viscous: a.viscous_friction_nm_s_per_rad,
                         stribeck: stribeck_params(a),
                         kt: a.torque_constant_nm_per_a,
                         resistance: a.winding_resistance_ohm,
+                        three_phase_resistance: 3.0 * a.winding_resistance_ohm,
                         drive_loss: a.drive_loss_w,
                         rated: a.rated_torque_nm,
                         peak: a.peak_torque_nm,
@@ -273,13 +295,13 @@ impl PowerModel {
                         Some(c) => c.motor_side(i, tau, qd, qdd),
                     };
                     let w = a.ratio * qd_i;
-                    let sgn_w = (w * inv_s).tanh();
+                    let sgn_w = smoothed_sign(w * inv_s);
                     let drive = 0.5 * (1.0 + tau_i.signum() * sgn_w);
                     let load = tau_i / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
-                    let tm = load + a.rotor_inertia * a.ratio * qdd_i + friction_torque(a, w, sgn_w);
+                    let tm = load + a.rotor_inertia_ratio * qdd_i + friction_torque(a, w, sgn_w);
                     let current = tm / a.kt;
                     tau_motor[i] = tm;
-                    p_axis[i] = tm * w + 3.0 * a.resistance * current * current + a.drive_loss;
+                    p_axis[i] = tm * w + a.three_phase_resistance * current * current + a.drive_loss;
                 }
             }
         }
@@ -391,5 +413,22 @@ impl DcLinkCycle {
         } else {
             self.low_j
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_smoothed_sign_is_tanh_bit_for_bit() {
+        // Around the cut-off, far beyond it, near zero, and the non-finite cases.
+        let mut xs = vec![0.0, -0.0, 1e-300, 0.5, 19.0, 21.999999999999996, 22.0, 22.000000000000004, 1e300];
+        xs.extend((0..20_000).map(|k| k as f64 * 0.002));
+        xs.extend([f64::INFINITY, f64::MAX]);
+        for x in xs.iter().flat_map(|&x| [x, -x]) {
+            assert_eq!(smoothed_sign(x).to_bits(), x.tanh().to_bits(), "x = {x:e}");
+        }
+        assert!(smoothed_sign(f64::NAN).is_nan());
     }
 }

@@ -65,18 +65,30 @@ impl JointTrajectory {
 /// points both are zero.
 pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2: &mut [f64]) {
     let (n, d) = (x.len(), dof);
+    if d == 0 {
+        return;
+    }
     if n < 3 {
         d1[..n * d].iter_mut().for_each(|v| *v = 0.0);
         d2[..n * d].iter_mut().for_each(|v| *v = 0.0);
         return;
     }
-    for k in 1..n - 1 {
-        let (hm, hp) = (x[k] - x[k - 1], x[k + 1] - x[k]);
-        for i in 0..d {
-            let (a, b, c) = (y[(k - 1) * d + i], y[k * d + i], y[(k + 1) * d + i]);
+    // Row slices rather than `k * d + i` indexing: no index arithmetic or bounds check per value.
+    let rows = y[..n * d].chunks_exact(d);
+    let interior = rows
+        .clone()
+        .zip(rows.clone().skip(1))
+        .zip(rows.skip(2))
+        .zip(x.windows(3))
+        .zip(d1[d..(n - 1) * d].chunks_exact_mut(d))
+        .zip(d2[d..(n - 1) * d].chunks_exact_mut(d));
+    for (((((ym, y0), yp), xs), d1_row), d2_row) in interior {
+        let (hm, hp) = (xs[1] - xs[0], xs[2] - xs[1]);
+        let h = hm + hp;
+        for ((((a, b), c), v1), v2) in ym.iter().zip(y0).zip(yp).zip(d1_row.iter_mut()).zip(d2_row.iter_mut()) {
             let (sm, sp) = ((b - a) / hm, (c - b) / hp);
-            d1[k * d + i] = (sm * hp + sp * hm) / (hm + hp);
-            d2[k * d + i] = 2.0 * (sp - sm) / (hm + hp);
+            *v1 = (sm * hp + sp * hm) / h;
+            *v2 = 2.0 * (sp - sm) / h;
         }
     }
     // Ends: derivative of the parabola through the first (last) three points.
@@ -278,8 +290,10 @@ impl EnergyWorkspace {
         o.p_total = power.axis_power(&o.tau, qd, qdd, &mut o.tau_motor, &mut o.p_axis);
         self.peak_p = self.peak_p.max(o.p_total);
         let n = o.tau.len();
-        if self.count == 0 {
+        // The trapezoid's half step; 0 at the first sample, whose integrals stay 0.
+        let h = if self.count == 0 {
             self.start_t = t;
+            0.0
         } else {
             let h = 0.5 * (t - self.prev_t);
             let bus_j = h * (o.p_total + self.prev_p_total);
@@ -287,21 +301,42 @@ impl EnergyWorkspace {
                 self.bus_j.push(bus_j);
             }
             o.energy += power.supply_energy(bus_j, &mut self.dc_link_j);
-            for i in 0..n {
-                self.energy_axis[i] += h * (power.axis_share(o.p_axis[i]) + power.axis_share(self.prev_p_axis[i]));
-                self.tau_sq_int[i] += h * (o.tau[i] * o.tau[i] + self.prev_tau_sq[i]);
-                self.tm_sq_int[i] += h * (o.tau_motor[i] * o.tau_motor[i] + self.prev_tm_sq[i]);
-            }
-        }
+            h
+        };
+        let integrate = self.count > 0;
+        // The sum of every value this sample checks: finite exactly when all of them are (a NaN or
+        // an infinity makes it NaN or infinite), so the per-quantity search runs only on failure.
+        let mut probe = o.p_total + o.energy + t;
+        let (tau, tau_motor, p_axis) = (&o.tau[..n], &o.tau_motor[..n], &o.p_axis[..n]);
+        let (energy_axis, tau_sq_int, tm_sq_int) = (
+            &mut self.energy_axis[..n],
+            &mut self.tau_sq_int[..n],
+            &mut self.tm_sq_int[..n],
+        );
+        let (prev_p_axis, prev_tau_sq, prev_tm_sq, peak_tm) = (
+            &mut self.prev_p_axis[..n],
+            &mut self.prev_tau_sq[..n],
+            &mut self.prev_tm_sq[..n],
+            &mut self.peak_tm[..n],
+        );
         for i in 0..n {
-            self.prev_p_axis[i] = o.p_axis[i];
-            self.prev_tau_sq[i] = o.tau[i] * o.tau[i];
-            self.prev_tm_sq[i] = o.tau_motor[i] * o.tau_motor[i];
-            self.peak_tm[i] = self.peak_tm[i].max(o.tau_motor[i].abs());
+            let (tau_sq, tm_sq) = (tau[i] * tau[i], tau_motor[i] * tau_motor[i]);
+            if integrate {
+                energy_axis[i] += h * (power.axis_share(p_axis[i]) + power.axis_share(prev_p_axis[i]));
+                tau_sq_int[i] += h * (tau_sq + prev_tau_sq[i]);
+                tm_sq_int[i] += h * (tm_sq + prev_tm_sq[i]);
+            }
+            prev_p_axis[i] = p_axis[i];
+            prev_tau_sq[i] = tau_sq;
+            prev_tm_sq[i] = tm_sq;
+            peak_tm[i] = peak_tm[i].max(tau_motor[i].abs());
+            probe += tau[i] + tau_motor[i] + p_axis[i] + energy_axis[i] + tau_sq_int[i] + tm_sq_int[i];
         }
         self.prev_t = t;
         self.prev_p_total = o.p_total;
-        self.failure = self.find_non_finite(t).map(Failure::NonFinite);
+        if !probe.is_finite() {
+            self.failure = self.find_non_finite(t).map(Failure::NonFinite);
+        }
         self.count += 1;
     }
 
