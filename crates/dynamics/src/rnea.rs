@@ -62,112 +62,101 @@ pub struct DynamicsModel {
 }
 
 /// What a joint's transform is made of, decided when the model is built.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum JointFrame {
-    /// A revolute joint about the principal axis `axis` (0 = x, 1 = y, 2 = z) of a frame whose
+    /// A revolute joint about the principal axis `A` (0 = x, 1 = y, 2 = z) of a frame whose
     /// origin rotation is the identity (every joint of the bundled robots): the rotation is
-    /// applied with two products per component instead of a 3x3 product, the same numbers bit for
-    /// bit, since the 3x3 product's other terms are exact zeros and ones.
-    PrincipalRevolute { axis: usize, translation: Vector3<f64> },
+    /// applied with two products per component instead of a 3x3 product and the joint axis
+    /// enters as one component, the same numbers bit for bit, since the general form's other
+    /// terms are products with exact zeros and ones.
+    RevoluteX,
+    RevoluteY,
+    RevoluteZ,
     /// Anything else (an origin rotation, a general axis, a prismatic joint): the 3x3 product.
     General,
 }
 
-/// A joint's rotation (body k in body k-1) at one joint value.
-#[derive(Clone, Copy, Debug)]
-enum JointRotation {
-    /// About principal axis `axis` (0 = x, 1 = y, 2 = z) by an angle of sine `s`, cosine `c`.
-    Principal { axis: usize, s: f64, c: f64 },
-    Matrix(Matrix3<f64>),
-}
-
-impl JointRotation {
-    /// `R v`: a child-frame vector in the parent frame.
-    #[inline(always)]
-    fn apply(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        match *self {
-            JointRotation::Principal { axis, s, c } => {
-                let (j, l) = other_axes(axis);
-                let mut r = *v;
-                r[j] = c * v[j] - s * v[l];
-                r[l] = s * v[j] + c * v[l];
-                r
-            }
-            JointRotation::Matrix(m) => m * v,
-        }
-    }
-
-    /// `Rᵀ v`: a parent-frame vector in the child frame.
-    #[inline(always)]
-    fn apply_transpose(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        match *self {
-            JointRotation::Principal { axis, s, c } => {
-                let (j, l) = other_axes(axis);
-                let mut r = *v;
-                r[j] = c * v[j] + s * v[l];
-                r[l] = c * v[l] - s * v[j];
-                r
-            }
-            // The transpose materialised, as `Matrix3 * Vector3` sums it (same bits as before).
-            JointRotation::Matrix(m) => m.transpose() * v,
-        }
-    }
-}
-
-/// The two axes after `axis` in cyclic order (x -> y, z; y -> z, x; z -> x, y).
+/// `R v` for the rotation about principal axis `A` by the angle of sine `s`, cosine `c`: a
+/// child-frame vector in the parent frame.
 #[inline(always)]
-fn other_axes(axis: usize) -> (usize, usize) {
-    match axis {
-        0 => (1, 2),
-        1 => (2, 0),
-        _ => (0, 1),
-    }
+fn rotate<const A: usize>(s: f64, c: f64, v: &Vector3<f64>) -> Vector3<f64> {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let mut r = *v;
+    r[j] = c * v[j] - s * v[l];
+    r[l] = s * v[j] + c * v[l];
+    r
 }
 
-/// `v + e_axis * x` when `z` is the principal unit vector `e_axis`: the same bits as `v + z * x`
-/// (the other components add an exact zero).
+/// `Rᵀ v` for the rotation of [`rotate`]: a parent-frame vector in the child frame.
 #[inline(always)]
-fn add_along(v: &Vector3<f64>, axis: Option<usize>, z: &Vector3<f64>, x: f64) -> Vector3<f64> {
-    match axis {
-        Some(i) => {
-            let mut r = *v;
-            r[i] += x;
-            r
+fn rotate_back<const A: usize>(s: f64, c: f64, v: &Vector3<f64>) -> Vector3<f64> {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let mut r = *v;
+    r[j] = c * v[j] + s * v[l];
+    r[l] = c * v[l] - s * v[j];
+    r
+}
+
+/// One body's velocity, angular acceleration and origin acceleration (own frame).
+type Motion = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
+
+/// The forward step of a [`JointFrame::RevoluteX`]/`Y`/`Z` joint (`A` its axis): the parent's
+/// motion `(w0, dw0, a0)` carried over the joint origin `p` into the child frame, plus the joint
+/// rate `qd` and acceleration `qdd`. The same operations as [`forward_general`], less the terms
+/// that are products with exact zeros.
+#[inline(always)]
+fn forward_principal<const A: usize>(
+    (s, c): (f64, f64),
+    p: &Vector3<f64>,
+    (w0, dw0, a0): &Motion,
+    qd: f64,
+    qdd: f64,
+) -> Motion {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let a = rotate_back::<A>(s, c, &(a0 + dw0.cross(p) + w0.cross(&w0.cross(p))));
+    let w_in = rotate_back::<A>(s, c, w0);
+    let dw_in = rotate_back::<A>(s, c, dw0);
+    let mut w = w_in;
+    w[A] += qd;
+    // dw_in + z qdd + w_in x (z qd), with w_in x e_A = w_in[l] e_j - w_in[j] e_l.
+    let mut dw = dw_in;
+    dw[A] += qdd;
+    dw[j] += w_in[l] * qd;
+    dw[l] -= w_in[j] * qd;
+    (w, dw, a)
+}
+
+/// The forward step of any joint, with its rotation `r` and origin `p` in the parent at this `q`.
+#[inline(always)]
+fn forward_general(
+    r: &Matrix3<f64>,
+    p: &Vector3<f64>,
+    kind: JointKind,
+    z: &Vector3<f64>,
+    (w0, dw0, a0): &Motion,
+    qd: f64,
+    qdd: f64,
+) -> Motion {
+    let rt = r.transpose();
+    let a_origin = rt * (a0 + dw0.cross(p) + w0.cross(&w0.cross(p)));
+    let w_in = rt * w0;
+    let dw_in = rt * dw0;
+    match kind {
+        JointKind::Revolute => {
+            let w = w_in + z * qd;
+            (w, dw_in + z * qdd + w_in.cross(&(z * qd)), a_origin)
         }
-        None => v + z * x,
-    }
-}
-
-/// `v x (z * x)`, specialised like [`add_along`].
-#[inline(always)]
-fn cross_along(v: &Vector3<f64>, axis: Option<usize>, z: &Vector3<f64>, x: f64) -> Vector3<f64> {
-    match axis {
-        Some(i) => {
-            // v x e_i = v_l e_j - v_j e_l for the cyclic (i, j, l).
-            let (j, l) = other_axes(i);
-            let mut r = Vector3::zeros();
-            r[j] = v[l] * x;
-            r[l] = -(v[j] * x);
-            r
-        }
-        None => v.cross(&(z * x)),
-    }
-}
-
-/// `v . z`, specialised like [`add_along`].
-#[inline(always)]
-fn project(v: &Vector3<f64>, axis: Option<usize>, z: &Vector3<f64>) -> f64 {
-    match axis {
-        Some(i) => v[i],
-        None => v.dot(z),
+        JointKind::Prismatic => (w_in, dw_in, a_origin + w_in.cross(&(z * qd)) * 2.0 + z * qdd),
     }
 }
 
 /// Per-thread scratch for [`rnea`] and friends.
 #[derive(Clone, Debug)]
 pub struct DynamicsData {
-    /// Rotation of body k in body k-1 (index k-1).
-    rotation: Vec<JointRotation>,
+    /// Sine and cosine of joint k's angle (index k-1), for its [`JointFrame::RevoluteX`]/`Y`/`Z`.
+    sin_cos: Vec<(f64, f64)>,
+    /// Rotation of body k in body k-1 (index k-1), for its [`JointFrame::General`] only.
+    rotation: Vec<Matrix3<f64>>,
     /// Origin of body k in body k-1 (index k-1).
     translation: Vec<Vector3<f64>>,
     omega: Vec<Vector3<f64>>,
@@ -206,29 +195,16 @@ impl DynamicsModel {
         }
     }
 
-    /// The principal axis (0 = x, 1 = y, 2 = z) joint `k` (1-based) moves along or about, if it is one.
+    /// `R v` for joint `k`'s (1-based) rotation `R` at the state in `data`: a vector of body `k`
+    /// in body `k - 1`.
     #[inline(always)]
-    fn principal_axis(&self, k: usize) -> Option<usize> {
-        match self.chain.joints[k - 1].axis {
-            Axis::X => Some(0),
-            Axis::Y => Some(1),
-            Axis::Z => Some(2),
-            Axis::General(_) => None,
-        }
-    }
-
-    /// Joint `k`'s (1-based) rotation and origin in its parent at joint value `q`.
-    #[inline(always)]
-    fn joint_rotation(&self, k: usize, q: f64) -> (JointRotation, Vector3<f64>) {
+    fn to_parent(&self, data: &DynamicsData, k: usize, v: &Vector3<f64>) -> Vector3<f64> {
+        let (s, c) = data.sin_cos[k - 1];
         match self.frames[k - 1] {
-            JointFrame::PrincipalRevolute { axis, translation } => {
-                let (s, c) = q.sin_cos();
-                (JointRotation::Principal { axis, s, c }, translation)
-            }
-            JointFrame::General => {
-                let x = self.chain.joint_transform(k, q);
-                (JointRotation::Matrix(x.rotation), x.translation)
-            }
+            JointFrame::RevoluteX => rotate::<0>(s, c, v),
+            JointFrame::RevoluteY => rotate::<1>(s, c, v),
+            JointFrame::RevoluteZ => rotate::<2>(s, c, v),
+            JointFrame::General => data.rotation[k - 1] * v,
         }
     }
 
@@ -250,7 +226,8 @@ impl DynamicsModel {
     pub fn new_data(&self) -> DynamicsData {
         let n = self.dof();
         DynamicsData {
-            rotation: vec![JointRotation::Matrix(Matrix3::identity()); n],
+            sin_cos: vec![(0.0, 1.0); n],
+            rotation: vec![Matrix3::identity(); n],
             translation: vec![Vector3::zeros(); n],
             omega: vec![Vector3::zeros(); n + 1],
             domega: vec![Vector3::zeros(); n + 1],
@@ -263,20 +240,15 @@ impl DynamicsModel {
 }
 
 fn joint_frame(j: &ChainJoint) -> JointFrame {
-    let axis = match j.axis {
-        Axis::X => 0,
-        Axis::Y => 1,
-        Axis::Z => 2,
-        Axis::General(_) => return JointFrame::General,
-    };
     // Exactly the identity: then `rotate_local` builds a matrix of c, ±s, 0 and 1 only.
-    if j.kind == JointKind::Revolute && j.origin.rotation == Matrix3::identity() {
-        JointFrame::PrincipalRevolute {
-            axis,
-            translation: j.origin.translation,
-        }
-    } else {
-        JointFrame::General
+    if j.kind != JointKind::Revolute || j.origin.rotation != Matrix3::identity() {
+        return JointFrame::General;
+    }
+    match j.axis {
+        Axis::X => JointFrame::RevoluteX,
+        Axis::Y => JointFrame::RevoluteY,
+        Axis::Z => JointFrame::RevoluteZ,
+        Axis::General(_) => JointFrame::General,
     }
 }
 
@@ -415,9 +387,8 @@ pub fn rnea_parts(
         for j in (1..=k).rev() {
             if j < k {
                 // Body j+1 in body j.
-                let (r, p) = (&data.rotation[j], &data.translation[j]);
-                let f_c = r.apply(&f);
-                nn = r.apply(&nn) + p.cross(&f_c);
+                let f_c = model.to_parent(data, j + 1, &f);
+                nn = model.to_parent(data, j + 1, &nn) + data.translation[j].cross(&f_c);
                 f = f_c;
             }
             tau[j - 1] = joint_torque(model, j, &f, &nn);
@@ -430,10 +401,17 @@ pub fn rnea_parts(
 /// body `k` about its origin is (`f`, `nn`).
 #[inline(always)]
 fn joint_torque(model: &DynamicsModel, k: usize, f: &Vector3<f64>, nn: &Vector3<f64>) -> f64 {
-    let (axis, z) = (model.principal_axis(k), &model.axes[k - 1]);
-    match model.kinds[k - 1] {
-        JointKind::Revolute => project(nn, axis, z),
-        JointKind::Prismatic => project(f, axis, z),
+    match model.frames[k - 1] {
+        JointFrame::RevoluteX => nn[0],
+        JointFrame::RevoluteY => nn[1],
+        JointFrame::RevoluteZ => nn[2],
+        JointFrame::General => {
+            let z = &model.axes[k - 1];
+            match model.kinds[k - 1] {
+                JointKind::Revolute => nn.dot(z),
+                JointKind::Prismatic => f.dot(z),
+            }
+        }
     }
 }
 
@@ -460,34 +438,34 @@ fn forward_pass(
             ),
         ],
     )?;
-    data.omega[0] = Vector3::zeros();
-    data.domega[0] = Vector3::zeros();
-    data.acc[0] = -gravity_in_base;
+    let mut parent: Motion = (Vector3::zeros(), Vector3::zeros(), -gravity_in_base);
+    data.omega[0] = parent.0;
+    data.domega[0] = parent.1;
+    data.acc[0] = parent.2;
     for k in 1..=n {
-        let (r, p) = model.joint_rotation(k, q[k - 1]);
-        let (w0, dw0, a0) = (data.omega[k - 1], data.domega[k - 1], data.acc[k - 1]);
-        let (axis, z) = (model.principal_axis(k), &model.axes[k - 1]);
-        let (qd_k, qdd_k) = (qd[k - 1], qdd[k - 1]);
-        let a_origin = r.apply_transpose(&(a0 + dw0.cross(&p) + w0.cross(&w0.cross(&p))));
-        let w_in = r.apply_transpose(&w0);
-        let dw_in = r.apply_transpose(&dw0);
-        let (w, dw, a) = match model.kinds[k - 1] {
-            JointKind::Revolute => (
-                add_along(&w_in, axis, z, qd_k),
-                add_along(&dw_in, axis, z, qdd_k) + cross_along(&w_in, axis, z, qd_k),
-                a_origin,
-            ),
-            JointKind::Prismatic => (
-                w_in,
-                dw_in,
-                add_along(&(a_origin + cross_along(&w_in, axis, z, qd_k) * 2.0), axis, z, qdd_k),
-            ),
+        let (q_k, qd_k, qdd_k) = (q[k - 1], qd[k - 1], qdd[k - 1]);
+        let frame = model.frames[k - 1];
+        let motion = if frame == JointFrame::General {
+            let x = model.chain.joint_transform(k, q_k);
+            data.rotation[k - 1] = x.rotation;
+            data.translation[k - 1] = x.translation;
+            let (kind, z) = (model.kinds[k - 1], &model.axes[k - 1]);
+            forward_general(&x.rotation, &x.translation, kind, z, &parent, qd_k, qdd_k)
+        } else {
+            let sc = q_k.sin_cos();
+            let p = &model.chain.joints[k - 1].origin.translation;
+            data.sin_cos[k - 1] = sc;
+            data.translation[k - 1] = *p;
+            match frame {
+                JointFrame::RevoluteX => forward_principal::<0>(sc, p, &parent, qd_k, qdd_k),
+                JointFrame::RevoluteY => forward_principal::<1>(sc, p, &parent, qd_k, qdd_k),
+                _ => forward_principal::<2>(sc, p, &parent, qd_k, qdd_k),
+            }
         };
-        data.omega[k] = w;
-        data.domega[k] = dw;
-        data.acc[k] = a;
-        data.rotation[k - 1] = r;
-        data.translation[k - 1] = p;
+        data.omega[k] = motion.0;
+        data.domega[k] = motion.1;
+        data.acc[k] = motion.2;
+        parent = motion;
     }
     Ok(())
 }
@@ -512,10 +490,9 @@ pub fn rnea_with_gravity(
         let (mut f, mut nn) = model.bodies[k - 1].wrench(&data.omega[k], &data.domega[k], &data.acc[k]);
         if k < n {
             // Body k+1 in body k.
-            let (r, p) = (&data.rotation[k], &data.translation[k]);
-            let f_c = r.apply(&f_child);
+            let f_c = model.to_parent(data, k + 1, &f_child);
             f += f_c;
-            nn += r.apply(&n_child) + p.cross(&f_c);
+            nn += model.to_parent(data, k + 1, &n_child) + data.translation[k].cross(&f_c);
         }
         tau[k - 1] = joint_torque(model, k, &f, &nn);
         f_child = f;
@@ -581,7 +558,7 @@ mod tests {
         assert!(model
             .frames
             .iter()
-            .all(|f| matches!(f, JointFrame::PrincipalRevolute { .. })));
+            .all(|f| *f != JointFrame::General));
         // Body 1 (link_1) has a product of inertia (ixz), bodies 2 to 5 none.
         let diagonal: Vec<bool> = model.bodies.iter().map(|b| b.diagonal).collect();
         assert_eq!(diagonal[..5], [false, true, true, true, true]);
@@ -608,7 +585,7 @@ mod tests {
         let principal: Vec<bool> = model
             .frames
             .iter()
-            .map(|f| matches!(f, JointFrame::PrincipalRevolute { .. }))
+            .map(|f| *f != JointFrame::General)
             .collect();
         assert_eq!(principal, [true, false, false, false, true, false]);
         assert_same_bits(&model, &all_general(&model));
