@@ -423,7 +423,17 @@ mod tests {
     #[test]
     fn the_smoothed_sign_is_tanh_bit_for_bit() {
         // Around the cut-off, far beyond it, near zero, and the non-finite cases.
-        let mut xs = vec![0.0, -0.0, 1e-300, 0.5, 19.0, 21.999999999999996, 22.0, 22.000000000000004, 1e300];
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            1e-300,
+            0.5,
+            19.0,
+            21.999999999999996,
+            22.0,
+            22.000000000000004,
+            1e300,
+        ];
         xs.extend((0..20_000).map(|k| k as f64 * 0.002));
         xs.extend([f64::INFINITY, f64::MAX]);
         for x in xs.iter().flat_map(|&x| [x, -x]) {

@@ -64,8 +64,8 @@ pub struct DynamicsModel {
 /// What a joint's transform is made of, decided when the model is built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum JointFrame {
-    /// A revolute joint about the principal axis `A` (0 = x, 1 = y, 2 = z) of a frame whose
-    /// origin rotation is the identity (every joint of the bundled robots): the rotation is
+    /// A revolute joint about the x (y, z) axis of a frame whose origin rotation is the
+    /// identity (every joint of the bundled robots): the rotation is
     /// applied with two products per component instead of a 3x3 product and the joint axis
     /// enters as one component, the same numbers bit for bit, since the general form's other
     /// terms are products with exact zeros and ones.
@@ -76,7 +76,8 @@ enum JointFrame {
     General,
 }
 
-/// `R v` for the rotation about principal axis `A` by the angle of sine `s`, cosine `c`: a
+/// `R v` for the rotation about principal axis `A` (0 = x, 1 = y, 2 = z) by the angle of sine
+/// `s`, cosine `c`: a
 /// child-frame vector in the parent frame.
 #[inline(always)]
 fn rotate<const A: usize>(s: f64, c: f64, v: &Vector3<f64>) -> Vector3<f64> {
@@ -555,10 +556,7 @@ mod tests {
     #[test]
     fn the_bundled_robot_takes_the_principal_axis_path_at_every_joint() {
         let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
-        assert!(model
-            .frames
-            .iter()
-            .all(|f| *f != JointFrame::General));
+        assert!(model.frames.iter().all(|f| *f != JointFrame::General));
         // Body 1 (link_1) has a product of inertia (ixz), bodies 2 to 5 none.
         let diagonal: Vec<bool> = model.bodies.iter().map(|b| b.diagonal).collect();
         assert_eq!(diagonal[..5], [false, true, true, true, true]);
@@ -582,11 +580,7 @@ mod tests {
         robot.joints[5].kind = JointKind::Prismatic;
         robot.joints[5].axis = Axis::from_unit(Vector3::new(1.0, 2.0, 2.0) / 3.0);
         let model = DynamicsModel::new(&robot, Some(&Tool::bundled_default()));
-        let principal: Vec<bool> = model
-            .frames
-            .iter()
-            .map(|f| *f != JointFrame::General)
-            .collect();
+        let principal: Vec<bool> = model.frames.iter().map(|f| *f != JointFrame::General).collect();
         assert_eq!(principal, [true, false, false, false, true, false]);
         assert_same_bits(&model, &all_general(&model));
     }
