@@ -6,8 +6,9 @@
 
 use crate::DynamicsError;
 use nalgebra::{DMatrix, Matrix3, Vector3};
+use ps_kinematics::fk::ChainJoint;
 use ps_kinematics::Chain;
-use ps_model::{Inertial, JointKind, Pose, Robot, Tool};
+use ps_model::{Axis, Inertial, JointKind, Robot, Tool};
 
 /// Standard gravity (m/s²).
 pub const STANDARD_GRAVITY: f64 = 9.81;
@@ -19,6 +20,32 @@ struct BodyDyn {
     com: Vector3<f64>,
     /// Inertia about the centre of mass, body axes.
     inertia_com: Matrix3<f64>,
+    /// The products of inertia are exact zeros (most URDF bodies): `inertia_com * v` is then
+    /// the diagonal times `v`, the same bits (the skipped terms are exact zeros).
+    diagonal: bool,
+}
+
+impl BodyDyn {
+    /// `inertia_com * v`.
+    #[inline(always)]
+    fn inertia_times(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        if self.diagonal {
+            let i = &self.inertia_com;
+            Vector3::new(i[(0, 0)] * v.x, i[(1, 1)] * v.y, i[(2, 2)] * v.z)
+        } else {
+            self.inertia_com * v
+        }
+    }
+
+    /// Newton-Euler about the body origin for angular velocity `w`, angular acceleration `dw` and
+    /// origin acceleration `a` (body frame): `F = m a_c`, `N = I_c dw + w x I_c w + c x F`.
+    #[inline(always)]
+    fn wrench(&self, w: &Vector3<f64>, dw: &Vector3<f64>, a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let a_com = a + dw.cross(&self.com) + w.cross(&w.cross(&self.com));
+        let f = a_com * self.mass;
+        let nn = self.inertia_times(dw) + w.cross(&self.inertia_times(w)) + self.com.cross(&f);
+        (f, nn)
+    }
 }
 
 /// What inverse dynamics needs of a robot (plus tool), immutable and shared by threads.
@@ -28,21 +55,115 @@ pub struct DynamicsModel {
     bodies: Vec<BodyDyn>,
     axes: Vec<Vector3<f64>>,
     kinds: Vec<JointKind>,
+    /// How each joint is evaluated, decided once here rather than at every call.
+    frames: Vec<JointFrame>,
     /// Gravity vector in the base frame (m/s²); default (0, 0, -9.81).
     pub gravity_in_base: Vector3<f64>,
+}
+
+/// What a joint's transform is made of, decided when the model is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum JointFrame {
+    /// A revolute joint about the x (y, z) axis of a frame whose origin rotation is the
+    /// identity (every joint of the bundled robots): the rotation is
+    /// applied with two products per component instead of a 3x3 product and the joint axis
+    /// enters as one component, the same numbers bit for bit, since the general form's other
+    /// terms are products with exact zeros and ones.
+    RevoluteX,
+    RevoluteY,
+    RevoluteZ,
+    /// Anything else (an origin rotation, a general axis, a prismatic joint): the 3x3 product.
+    General,
+}
+
+/// `R v` for the rotation about principal axis `A` (0 = x, 1 = y, 2 = z) by the angle of sine
+/// `s`, cosine `c`: a
+/// child-frame vector in the parent frame.
+#[inline(always)]
+fn rotate<const A: usize>(s: f64, c: f64, v: &Vector3<f64>) -> Vector3<f64> {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let mut r = *v;
+    r[j] = c * v[j] - s * v[l];
+    r[l] = s * v[j] + c * v[l];
+    r
+}
+
+/// `Rᵀ v` for the rotation of [`rotate`]: a parent-frame vector in the child frame.
+#[inline(always)]
+fn rotate_back<const A: usize>(s: f64, c: f64, v: &Vector3<f64>) -> Vector3<f64> {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let mut r = *v;
+    r[j] = c * v[j] + s * v[l];
+    r[l] = c * v[l] - s * v[j];
+    r
+}
+
+/// One body's velocity, angular acceleration and origin acceleration (own frame).
+type Motion = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
+
+/// The forward step of a [`JointFrame::RevoluteX`]/`Y`/`Z` joint (`A` its axis): the parent's
+/// motion `(w0, dw0, a0)` carried over the joint origin `p` into the child frame, plus the joint
+/// rate `qd` and acceleration `qdd`. The same operations as [`forward_general`], less the terms
+/// that are products with exact zeros.
+#[inline(always)]
+fn forward_principal<const A: usize>(
+    (s, c): (f64, f64),
+    p: &Vector3<f64>,
+    (w0, dw0, a0): &Motion,
+    qd: f64,
+    qdd: f64,
+) -> Motion {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let a = rotate_back::<A>(s, c, &(a0 + dw0.cross(p) + w0.cross(&w0.cross(p))));
+    let w_in = rotate_back::<A>(s, c, w0);
+    let dw_in = rotate_back::<A>(s, c, dw0);
+    let mut w = w_in;
+    w[A] += qd;
+    // dw_in + z qdd + w_in x (z qd), with w_in x e_A = w_in[l] e_j - w_in[j] e_l.
+    let mut dw = dw_in;
+    dw[A] += qdd;
+    dw[j] += w_in[l] * qd;
+    dw[l] -= w_in[j] * qd;
+    (w, dw, a)
+}
+
+/// The forward step of any joint, with its rotation `r` and origin `p` in the parent at this `q`.
+#[inline(always)]
+fn forward_general(
+    r: &Matrix3<f64>,
+    p: &Vector3<f64>,
+    kind: JointKind,
+    z: &Vector3<f64>,
+    (w0, dw0, a0): &Motion,
+    qd: f64,
+    qdd: f64,
+) -> Motion {
+    let rt = r.transpose();
+    let a_origin = rt * (a0 + dw0.cross(p) + w0.cross(&w0.cross(p)));
+    let w_in = rt * w0;
+    let dw_in = rt * dw0;
+    match kind {
+        JointKind::Revolute => {
+            let w = w_in + z * qd;
+            (w, dw_in + z * qdd + w_in.cross(&(z * qd)), a_origin)
+        }
+        JointKind::Prismatic => (w_in, dw_in, a_origin + w_in.cross(&(z * qd)) * 2.0 + z * qdd),
+    }
 }
 
 /// Per-thread scratch for [`rnea`] and friends.
 #[derive(Clone, Debug)]
 pub struct DynamicsData {
-    /// Body k in body k-1 (index k-1).
-    joint_in_parent: Vec<Pose>,
+    /// Sine and cosine of joint k's angle (index k-1), for its [`JointFrame::RevoluteX`]/`Y`/`Z`.
+    sin_cos: Vec<(f64, f64)>,
+    /// Rotation of body k in body k-1 (index k-1), for its [`JointFrame::General`] only.
+    rotation: Vec<Matrix3<f64>>,
+    /// Origin of body k in body k-1 (index k-1).
+    translation: Vec<Vector3<f64>>,
     omega: Vec<Vector3<f64>>,
     domega: Vec<Vector3<f64>>,
     /// Linear acceleration of the body frame origin (gravity included).
     acc: Vec<Vector3<f64>>,
-    force: Vec<Vector3<f64>>,
-    torque: Vec<Vector3<f64>>,
     zero: Vec<f64>,
     unit: Vec<f64>,
     column: Vec<f64>,
@@ -63,12 +184,28 @@ impl DynamicsModel {
                 body_dyn(&inertial)
             })
             .collect();
+        let chain = Chain::new(robot);
+        let frames = chain.joints.iter().map(joint_frame).collect();
         DynamicsModel {
-            chain: Chain::new(robot),
+            chain,
             bodies,
             axes: robot.joints.iter().map(|j| j.axis.vector()).collect(),
             kinds: robot.joints.iter().map(|j| j.kind).collect(),
+            frames,
             gravity_in_base: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
+        }
+    }
+
+    /// `R v` for joint `k`'s (1-based) rotation `R` at the state in `data`: a vector of body `k`
+    /// in body `k - 1`.
+    #[inline(always)]
+    fn to_parent(&self, data: &DynamicsData, k: usize, v: &Vector3<f64>) -> Vector3<f64> {
+        let (s, c) = data.sin_cos[k - 1];
+        match self.frames[k - 1] {
+            JointFrame::RevoluteX => rotate::<0>(s, c, v),
+            JointFrame::RevoluteY => rotate::<1>(s, c, v),
+            JointFrame::RevoluteZ => rotate::<2>(s, c, v),
+            JointFrame::General => data.rotation[k - 1] * v,
         }
     }
 
@@ -90,16 +227,29 @@ impl DynamicsModel {
     pub fn new_data(&self) -> DynamicsData {
         let n = self.dof();
         DynamicsData {
-            joint_in_parent: vec![Pose::IDENTITY; n],
+            sin_cos: vec![(0.0, 1.0); n],
+            rotation: vec![Matrix3::identity(); n],
+            translation: vec![Vector3::zeros(); n],
             omega: vec![Vector3::zeros(); n + 1],
             domega: vec![Vector3::zeros(); n + 1],
             acc: vec![Vector3::zeros(); n + 1],
-            force: vec![Vector3::zeros(); n + 1],
-            torque: vec![Vector3::zeros(); n + 1],
             zero: vec![0.0; n],
             unit: vec![0.0; n],
             column: vec![0.0; n],
         }
+    }
+}
+
+fn joint_frame(j: &ChainJoint) -> JointFrame {
+    // Exactly the identity: then `rotate_local` builds a matrix of c, ±s, 0 and 1 only.
+    if j.kind != JointKind::Revolute || j.origin.rotation != Matrix3::identity() {
+        return JointFrame::General;
+    }
+    match j.axis {
+        Axis::X => JointFrame::RevoluteX,
+        Axis::Y => JointFrame::RevoluteY,
+        Axis::Z => JointFrame::RevoluteZ,
+        Axis::General(_) => JointFrame::General,
     }
 }
 
@@ -108,6 +258,9 @@ fn body_dyn(i: &Inertial) -> BodyDyn {
         mass: i.mass,
         com: i.com,
         inertia_com: i.inertia_com,
+        diagonal: [(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)]
+            .iter()
+            .all(|&ij| i.inertia_com[ij] == 0.0),
     }
 }
 
@@ -230,26 +383,37 @@ pub fn rnea_parts(
     for (part, tau) in parts.iter().zip(tau_parts.iter_mut()) {
         let b = body_dyn(&part.inertial);
         let k = part.body;
-        let (w, dw, a) = (data.omega[k], data.domega[k], data.acc[k]);
-        let a_com = a + dw.cross(&b.com) + w.cross(&w.cross(&b.com));
-        let mut f = a_com * b.mass;
-        let mut nn = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
+        let (mut f, mut nn) = b.wrench(&data.omega[k], &data.domega[k], &data.acc[k]);
         tau[k..].iter_mut().for_each(|t| *t = 0.0);
         for j in (1..=k).rev() {
             if j < k {
-                let x = &data.joint_in_parent[j]; // body j+1 in body j
-                let f_c = x.rotation * f;
-                nn = x.rotation * nn + x.translation.cross(&f_c);
+                // Body j+1 in body j.
+                let f_c = model.to_parent(data, j + 1, &f);
+                nn = model.to_parent(data, j + 1, &nn) + data.translation[j].cross(&f_c);
                 f = f_c;
             }
-            let z = model.axes[j - 1];
-            tau[j - 1] = match model.kinds[j - 1] {
-                JointKind::Revolute => nn.dot(&z),
-                JointKind::Prismatic => f.dot(&z),
-            };
+            tau[j - 1] = joint_torque(model, j, &f, &nn);
         }
     }
     Ok(())
+}
+
+/// The torque (revolute) or force (prismatic) joint `k` (1-based) transmits when the wrench on
+/// body `k` about its origin is (`f`, `nn`).
+#[inline(always)]
+fn joint_torque(model: &DynamicsModel, k: usize, f: &Vector3<f64>, nn: &Vector3<f64>) -> f64 {
+    match model.frames[k - 1] {
+        JointFrame::RevoluteX => nn[0],
+        JointFrame::RevoluteY => nn[1],
+        JointFrame::RevoluteZ => nn[2],
+        JointFrame::General => {
+            let z = &model.axes[k - 1];
+            match model.kinds[k - 1] {
+                JointKind::Revolute => nn.dot(z),
+                JointKind::Prismatic => f.dot(z),
+            }
+        }
+    }
 }
 
 /// Velocities and accelerations of every body (gravity as an upward base acceleration) into
@@ -275,33 +439,34 @@ fn forward_pass(
             ),
         ],
     )?;
-    data.omega[0] = Vector3::zeros();
-    data.domega[0] = Vector3::zeros();
-    data.acc[0] = -gravity_in_base;
+    let mut parent: Motion = (Vector3::zeros(), Vector3::zeros(), -gravity_in_base);
+    data.omega[0] = parent.0;
+    data.domega[0] = parent.1;
+    data.acc[0] = parent.2;
     for k in 1..=n {
-        let x = model.chain.joint_transform(k, q[k - 1]);
-        let rt = x.rotation.transpose();
-        let p = x.translation;
-        let (w0, dw0, a0) = (data.omega[k - 1], data.domega[k - 1], data.acc[k - 1]);
-        let z = model.axes[k - 1];
-        let a_origin = rt * (a0 + dw0.cross(&p) + w0.cross(&w0.cross(&p)));
-        let w_in = rt * w0;
-        let dw_in = rt * dw0;
-        let (w, dw, a) = match model.kinds[k - 1] {
-            JointKind::Revolute => {
-                let w = w_in + z * qd[k - 1];
-                (w, dw_in + z * qdd[k - 1] + w_in.cross(&(z * qd[k - 1])), a_origin)
+        let (q_k, qd_k, qdd_k) = (q[k - 1], qd[k - 1], qdd[k - 1]);
+        let frame = model.frames[k - 1];
+        let motion = if frame == JointFrame::General {
+            let x = model.chain.joint_transform(k, q_k);
+            data.rotation[k - 1] = x.rotation;
+            data.translation[k - 1] = x.translation;
+            let (kind, z) = (model.kinds[k - 1], &model.axes[k - 1]);
+            forward_general(&x.rotation, &x.translation, kind, z, &parent, qd_k, qdd_k)
+        } else {
+            let sc = q_k.sin_cos();
+            let p = &model.chain.joints[k - 1].origin.translation;
+            data.sin_cos[k - 1] = sc;
+            data.translation[k - 1] = *p;
+            match frame {
+                JointFrame::RevoluteX => forward_principal::<0>(sc, p, &parent, qd_k, qdd_k),
+                JointFrame::RevoluteY => forward_principal::<1>(sc, p, &parent, qd_k, qdd_k),
+                _ => forward_principal::<2>(sc, p, &parent, qd_k, qdd_k),
             }
-            JointKind::Prismatic => (
-                w_in,
-                dw_in,
-                a_origin + w_in.cross(&(z * qd[k - 1])) * 2.0 + z * qdd[k - 1],
-            ),
         };
-        data.omega[k] = w;
-        data.domega[k] = dw;
-        data.acc[k] = a;
-        data.joint_in_parent[k - 1] = x;
+        data.omega[k] = motion.0;
+        data.domega[k] = motion.1;
+        data.acc[k] = motion.2;
+        parent = motion;
     }
     Ok(())
 }
@@ -319,34 +484,104 @@ pub fn rnea_with_gravity(
     let n = model.dof();
     forward_pass(model, data, q, qd, qdd, gravity_in_base)?;
     check_lengths(n, &[("tau", tau.len())])?;
-    for k in 1..=n {
-        // Newton-Euler about the body origin: F = m a_c, N_origin = I_c dw + w x I_c w + c x F.
-        let (w, dw, a) = (data.omega[k], data.domega[k], data.acc[k]);
-        let b = &model.bodies[k - 1];
-        let a_com = a + dw.cross(&b.com) + w.cross(&w.cross(&b.com));
-        let f = a_com * b.mass;
-        data.force[k] = f;
-        data.torque[k] = b.inertia_com * dw + w.cross(&(b.inertia_com * w)) + b.com.cross(&f);
-    }
-    // Backward pass: accumulate child wrenches (about each body origin).
+    // Backward pass: each body's own wrench plus its child's (about each body origin).
     let mut f_child = Vector3::zeros();
     let mut n_child = Vector3::zeros();
     for k in (1..=n).rev() {
-        let mut f = data.force[k];
-        let mut nn = data.torque[k];
+        let (mut f, mut nn) = model.bodies[k - 1].wrench(&data.omega[k], &data.domega[k], &data.acc[k]);
         if k < n {
-            let x = &data.joint_in_parent[k]; // body k+1 in body k
-            let f_c = x.rotation * f_child;
+            // Body k+1 in body k.
+            let f_c = model.to_parent(data, k + 1, &f_child);
             f += f_c;
-            nn += x.rotation * n_child + x.translation.cross(&f_c);
+            nn += model.to_parent(data, k + 1, &n_child) + data.translation[k].cross(&f_c);
         }
-        let z = model.axes[k - 1];
-        tau[k - 1] = match model.kinds[k - 1] {
-            JointKind::Revolute => nn.dot(&z),
-            JointKind::Prismatic => f.dot(&z),
-        };
+        tau[k - 1] = joint_torque(model, k, &f, &nn);
         f_child = f;
         n_child = nn;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ps_model::{load_urdf, UrdfOptions};
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+    use std::path::Path;
+
+    fn bundled() -> Robot {
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
+        load_urdf(&urdf, &UrdfOptions::default()).unwrap()
+    }
+
+    /// The same model with every joint on the 3x3-product path (the code before the principal-axis
+    /// specialisation).
+    fn all_general(model: &DynamicsModel) -> DynamicsModel {
+        let mut general = model.clone();
+        general.frames.iter_mut().for_each(|f| *f = JointFrame::General);
+        general.bodies.iter_mut().for_each(|b| b.diagonal = false);
+        general
+    }
+
+    /// Torques, mass matrix and per-part torques of `a` and `b` at random states, which must be
+    /// the very same numbers.
+    fn assert_same_bits(a: &DynamicsModel, b: &DynamicsModel) {
+        let n = a.dof();
+        let (mut da, mut db) = (a.new_data(), b.new_data());
+        let mut rng = SmallRng::seed_from_u64(14);
+        let parts: Vec<BodyPart> = (1..=n)
+            .map(|k| BodyPart {
+                body: k,
+                inertial: a.body_inertial(k),
+            })
+            .collect();
+        for _ in 0..200 {
+            let state: Vec<f64> = (0..3 * n).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let (q, qd, qdd) = (&state[..n], &state[n..2 * n], &state[2 * n..]);
+            let (mut ta, mut tb) = (vec![0.0; n], vec![0.0; n]);
+            rnea(a, &mut da, q, qd, qdd, &mut ta).unwrap();
+            rnea(b, &mut db, q, qd, qdd, &mut tb).unwrap();
+            assert_eq!(ta, tb, "rnea at q {q:?} qd {qd:?} qdd {qdd:?}");
+            let (mut ma, mut mb) = (DMatrix::zeros(n, n), DMatrix::zeros(n, n));
+            mass_matrix(a, &mut da, q, &mut ma).unwrap();
+            mass_matrix(b, &mut db, q, &mut mb).unwrap();
+            assert_eq!(ma, mb, "mass matrix at q {q:?}");
+            let (mut pa, mut pb) = (vec![vec![0.0; n]; n], vec![vec![0.0; n]; n]);
+            rnea_parts(a, &mut da, q, qd, qdd, &parts, &mut pa).unwrap();
+            rnea_parts(b, &mut db, q, qd, qdd, &parts, &mut pb).unwrap();
+            assert_eq!(pa, pb, "rnea_parts at q {q:?}");
+        }
+    }
+
+    #[test]
+    fn the_bundled_robot_takes_the_principal_axis_path_at_every_joint() {
+        let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        assert!(model.frames.iter().all(|f| *f != JointFrame::General));
+        // Body 1 (link_1) has a product of inertia (ixz), bodies 2 to 5 none.
+        let diagonal: Vec<bool> = model.bodies.iter().map(|b| b.diagonal).collect();
+        assert_eq!(diagonal[..5], [false, true, true, true, true]);
+    }
+
+    #[test]
+    fn the_principal_axis_path_gives_the_same_bits_as_the_3x3_product() {
+        let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        assert_same_bits(&model, &all_general(&model));
+    }
+
+    #[test]
+    fn mixed_joints_give_the_same_bits_as_the_3x3_product() {
+        // A joint with a rotated origin, one about a general axis, a prismatic one along a principal
+        // axis and one along a general axis, beside principal revolute joints.
+        let mut robot = bundled();
+        let tilted = *nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix();
+        robot.joints[1].origin_in_parent.rotation = tilted;
+        robot.joints[2].axis = Axis::from_unit(Vector3::new(0.0, -1.0, 0.0));
+        robot.joints[3].kind = JointKind::Prismatic;
+        robot.joints[5].kind = JointKind::Prismatic;
+        robot.joints[5].axis = Axis::from_unit(Vector3::new(1.0, 2.0, 2.0) / 3.0);
+        let model = DynamicsModel::new(&robot, Some(&Tool::bundled_default()));
+        let principal: Vec<bool> = model.frames.iter().map(|f| *f != JointFrame::General).collect();
+        assert_eq!(principal, [true, false, false, false, true, false]);
+        assert_same_bits(&model, &all_general(&model));
+    }
 }
