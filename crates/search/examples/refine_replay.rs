@@ -90,7 +90,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         best.1
     );
     let space = SearchSpace::new(min_m, max_m, [0.0, 0.0], None)?;
-    let mut refine = GridRefine::new(space, RefineSettings::new(grid_step_m))?;
+    let mut settings = RefineSettings::new(grid_step_m);
+    // Optional: coarse levels and safety factor, to compare rules.
+    if let Some(levels) = args.get(3) {
+        settings.coarse_levels = levels.parse()?;
+    }
+    if let Some(factor) = args.get(4) {
+        settings.safety_factor = factor.parse()?;
+    }
+    let mut refine = GridRefine::new(space, settings)?;
     let (mut evaluations, mut refine_full, mut refine_feasible) = (0usize, 0usize, 0usize);
     loop {
         let asked = refine.ask(ps_search::optimizer::ASK_BATCH);

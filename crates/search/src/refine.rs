@@ -101,6 +101,12 @@ pub struct LevelReport {
     pub boundary: usize,
     /// New grid points evaluated for this level's cells.
     pub points: usize,
+    /// Of which fully simulated (past the quick check).
+    pub full_simulations: usize,
+    /// Cells bounded by the local quadratic model (the others by the slope or curvature rule).
+    pub fitted: usize,
+    /// Cells halved because a model's bound (own or inherited) could beat the incumbent.
+    pub refined_by_model: usize,
 }
 
 /// What the lattice stage did.
@@ -141,6 +147,9 @@ struct Cell {
     /// The parent's least feasible corner energy less its bound's margin (J): what a cell
     /// without a feasible corner of its own could hold at best; `-inf` at the coarse level.
     inherited_bound_j: f64,
+    /// The energy model of the nearest ancestor that had one (see [`GridRefine::fit_around`]):
+    /// the bound of a cell without a model of its own.
+    model: Option<QuadraticFit>,
 }
 
 impl Cell {
@@ -161,7 +170,7 @@ impl Cell {
         (0..3).all(|a| self.hi[a] - self.lo[a] <= 1)
     }
 
-    fn halves(&self, slope: f64, curvature: f64, bound_j: f64) -> Vec<Cell> {
+    fn halves(&self, slope: f64, curvature: f64, bound_j: f64, model: Option<QuadraticFit>) -> Vec<Cell> {
         let split = |a: usize| -> Vec<(usize, usize)> {
             let (lo, hi) = (self.lo[a], self.hi[a]);
             if hi - lo >= 2 {
@@ -182,6 +191,7 @@ impl Cell {
                         inherited_slope_j_m: slope,
                         inherited_curvature_j_m2: curvature,
                         inherited_bound_j: bound_j,
+                        model,
                     });
                 }
             }
@@ -284,6 +294,7 @@ impl GridRefine {
                         inherited_slope_j_m: 0.0,
                         inherited_curvature_j_m2: 0.0,
                         inherited_bound_j: f64::NEG_INFINITY,
+                        model: None,
                     });
                 }
             }
@@ -427,6 +438,41 @@ impl GridRefine {
         }
     }
 
+    /// The quadratic of least squares through the feasible points evaluated on the cell's own
+    /// lattice (spacing the cell's width along each axis) from one width before the cell to one
+    /// after (4 x 4 x 4 lattice points, the cell's corners included); `None` when fewer than
+    /// [`MIN_FIT_POINTS`] are feasible, the cell is flat along an axis, or the points do not
+    /// determine a quadratic.
+    fn fit_around(&self, cell: &Cell) -> Option<QuadraticFit> {
+        let width: [usize; 3] = [0, 1, 2].map(|a| cell.hi[a] - cell.lo[a]);
+        if width.contains(&0) {
+            return None;
+        }
+        let counts = self.grid.counts;
+        let along = |a: usize| -> Vec<usize> {
+            (0..=FIT_REACH_WIDTHS)
+                .rev()
+                .map(|k| cell.lo[a].checked_sub(k * width[a]))
+                .chain((0..=FIT_REACH_WIDTHS).map(|k| Some(cell.hi[a] + k * width[a])))
+                .flatten()
+                .filter(|&i| i < counts[a])
+                .collect()
+        };
+        let (xs, ys, zs) = (along(0), along(1), along(2));
+        let centre = [0, 1, 2].map(|a| (cell.lo[a] + cell.hi[a]) as f64 / 2.0);
+        let mut points = Vec::with_capacity(64);
+        for &z in &zs {
+            for &y in &ys {
+                for &x in &xs {
+                    if let Some(e) = self.values.get(&[x, y, z]).copied().flatten() {
+                        points.push(([x, y, z], e));
+                    }
+                }
+            }
+        }
+        QuadraticFit::new(&points, centre, width)
+    }
+
     /// `E(c - w e_a) - 2 E(c) + E(c + w e_a)` (J) where all three are evaluated and feasible.
     fn second_difference(&self, c: [usize; 3], a: usize, w: usize) -> Option<f64> {
         if c[a] < w {
@@ -462,19 +508,66 @@ impl GridRefine {
             let curvature = m
                 .curvature_j_m2
                 .unwrap_or(level_curvature.max(cell.inherited_curvature_j_m2));
+            // The local quadratic model of the energy (its own, else its nearest ancestor's): the
+            // cell's bound is the model's least value over its grid points (or the least
+            // feasible corner, if lower) less the safety factor times the model's largest
+            // residual; see `fit_around`.
+            let own = self.fit_around(cell);
+            level.fitted += usize::from(own.is_some());
+            let model = own.or(cell.model);
+            let model_bound_j = model.map(|fit| {
+                let margin_j = self.settings.safety_factor * fit.max_residual_j;
+                (fit.least_in(cell) - margin_j, margin_j, fit)
+            });
             let Some(lowest) = m.lowest_j else {
                 // Out of reach at every corner: pruned. Rejected during the motion (joint
                 // limits, collision: a region the best may sit next to): looked into while the
-                // parent's bound could beat the incumbent.
-                if m.rejected_in_motion && cell.inherited_bound_j < target_j {
+                // model's (else the parent's) bound could beat the incumbent.
+                let bound_j = model_bound_j.map_or(cell.inherited_bound_j, |b| b.0);
+                if m.rejected_in_motion && bound_j < target_j {
                     level.refined += 1;
                     level.boundary += 1;
-                    children.extend(cell.halves(slope, curvature, cell.inherited_bound_j));
+                    children.extend(cell.halves(slope, curvature, bound_j, model));
                 } else {
                     level.pruned_infeasible += 1;
                 }
                 continue;
             };
+            if !m.all_feasible {
+                level.boundary += 1;
+            }
+            if let Some((model_j, margin_j, fit)) = model_bound_j {
+                let bound_j = lowest.min(model_j);
+                if bound_j >= target_j {
+                    level.pruned_by_bound += 1;
+                    continue;
+                }
+                level.refined += 1;
+                level.refined_by_model += 1;
+                if (0..3).all(|a| cell.hi[a] - cell.lo[a] <= 2) {
+                    // The last halving: only the grid points whose own bound could win.
+                    for z in cell.lo[2]..=cell.hi[2] {
+                        for y in cell.lo[1]..=cell.hi[1] {
+                            for x in cell.lo[0]..=cell.hi[0] {
+                                let i = [x, y, z];
+                                if !self.values.contains_key(&i) && fit.at(i) - margin_j < target_j {
+                                    children.push(Cell {
+                                        lo: i,
+                                        hi: i,
+                                        inherited_slope_j_m: slope,
+                                        inherited_curvature_j_m2: curvature,
+                                        inherited_bound_j: bound_j,
+                                        model,
+                                    });
+                                }
+                            }
+                        }
+                    }
+                } else {
+                    children.extend(cell.halves(slope, curvature, bound_j, model));
+                }
+                continue;
+            }
             let widths_m = [0, 1, 2].map(|a| (cell.hi[a] - cell.lo[a]) as f64 * step);
             let margin_j = if m.all_feasible {
                 // The multilinear interpolant of the corners takes its least value at a corner,
@@ -484,12 +577,11 @@ impl GridRefine {
             } else {
                 // At the feasibility boundary: a slope bound over the farthest a point of the
                 // cell is from a feasible corner.
-                level.boundary += 1;
                 self.settings.safety_factor * slope * m.reach_m
             };
             if lowest - margin_j < target_j {
                 level.refined += 1;
-                children.extend(cell.halves(slope, curvature, lowest - margin_j));
+                children.extend(cell.halves(slope, curvature, lowest - margin_j, None));
             } else {
                 level.pruned_by_bound += 1;
             }
@@ -524,14 +616,101 @@ impl Optimizer for GridRefine {
     fn tell(&mut self, told: &[(Point, Outcome)]) {
         for (i, (_, outcome)) in self.asked.iter().zip(told) {
             self.values.insert(*i, outcome.energy_j());
-            if let Outcome::Infeasible { stage, .. } = outcome {
-                if !matches!(stage.as_str(), "capsule" | "quick") {
-                    self.rejected_in_motion.insert(*i);
+            let past_quick_check = match outcome {
+                Outcome::Feasible { .. } => true,
+                Outcome::Infeasible { stage, .. } => !matches!(stage.as_str(), "capsule" | "quick"),
+            };
+            if past_quick_check {
+                if let Some(level) = self.report.levels.last_mut() {
+                    level.full_simulations += 1;
                 }
+            }
+            if !outcome.is_feasible() && past_quick_check {
+                self.rejected_in_motion.insert(*i);
             }
         }
         self.report.evaluated_points = self.values.len();
         self.asked.clear();
+    }
+}
+
+/// Fewest feasible lattice points for a local quadratic model (10 coefficients): enough that
+/// the largest residual says something about how well a quadratic describes the energy there.
+pub const MIN_FIT_POINTS: usize = 16;
+/// The lattice of a cell's model reaches this many cell widths beyond the cell on each side.
+const FIT_REACH_WIDTHS: usize = 2;
+/// A fit whose smallest singular value is below this fraction of its largest is not trusted
+/// (the points nearly lie on a surface that does not determine a quadratic).
+const FIT_CONDITION_MIN: f64 = 1e-6;
+
+/// `1, u, v, w, u^2, v^2, w^2, uv, uw, vw`.
+fn quadratic_terms(u: [f64; 3]) -> [f64; 10] {
+    [
+        1.0,
+        u[0],
+        u[1],
+        u[2],
+        u[0] * u[0],
+        u[1] * u[1],
+        u[2] * u[2],
+        u[0] * u[1],
+        u[0] * u[2],
+        u[1] * u[2],
+    ]
+}
+
+/// A quadratic energy model (J) in the coordinates of one cell: `u_a = (i_a - centre_a) /
+/// width_a` (fine indices).
+#[derive(Clone, Copy, Debug)]
+struct QuadraticFit {
+    coefficients: [f64; 10],
+    centre: [f64; 3],
+    width: [usize; 3],
+    /// Largest |model - energy| over the fitted points (J).
+    max_residual_j: f64,
+}
+
+impl QuadraticFit {
+    fn new(points: &[([usize; 3], f64)], centre: [f64; 3], width: [usize; 3]) -> Option<QuadraticFit> {
+        if points.len() < MIN_FIT_POINTS {
+            return None;
+        }
+        let unit = |i: [usize; 3]| [0, 1, 2].map(|a| (i[a] as f64 - centre[a]) / width[a] as f64);
+        let a = nalgebra::DMatrix::from_fn(points.len(), 10, |r, c| quadratic_terms(unit(points[r].0))[c]);
+        let b = nalgebra::DVector::from_iterator(points.len(), points.iter().map(|p| p.1));
+        let svd = a.clone().svd(true, true);
+        let largest = svd.singular_values.max();
+        if !(svd.singular_values.min() > FIT_CONDITION_MIN * largest) {
+            return None;
+        }
+        let x = svd.solve(&b, 0.0).ok()?;
+        let max_residual_j = (a * &x - b).amax();
+        let mut coefficients = [0.0; 10];
+        coefficients.copy_from_slice(x.as_slice());
+        max_residual_j.is_finite().then_some(QuadraticFit {
+            coefficients,
+            centre,
+            width,
+            max_residual_j,
+        })
+    }
+
+    fn at(&self, i: [usize; 3]) -> f64 {
+        let u = [0, 1, 2].map(|a| (i[a] as f64 - self.centre[a]) / self.width[a] as f64);
+        quadratic_terms(u).iter().zip(&self.coefficients).map(|(t, c)| t * c).sum()
+    }
+
+    /// The model's least value over the grid points of `cell` (J).
+    fn least_in(&self, cell: &Cell) -> f64 {
+        let mut least = f64::INFINITY;
+        for z in cell.lo[2]..=cell.hi[2] {
+            for y in cell.lo[1]..=cell.hi[1] {
+                for x in cell.lo[0]..=cell.hi[0] {
+                    least = least.min(self.at([x, y, z]));
+                }
+            }
+        }
+        least
     }
 }
 
