@@ -127,6 +127,51 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (best_j / best.0 - 1.0) * 100.0
     );
     println!("{}", serde_json::to_string_pretty(&refine.report().levels)?);
+    // Every pruned region against the scan: was its bound below the least energy in it? For a
+    // model's bound, the safety factor it needed: (bound + margin - least) / residual.
+    let grid = *refine.grid();
+    let [nx, ny, _] = grid.counts;
+    let energy_at = |i: [usize; 3]| -> Option<f64> {
+        let p = grid.point((i[0] + nx * (i[1] + ny * i[2])) as u64);
+        outcomes.get(&key([p.x, p.y, p.z])).and_then(Outcome::energy_j)
+    };
+    let (mut violated, mut model_regions, mut needed) = (0usize, 0usize, Vec::new());
+    for r in refine.pruned() {
+        let mut least = f64::INFINITY;
+        for z in r.lo[2]..=r.hi[2] {
+            for y in r.lo[1]..=r.hi[1] {
+                for x in r.lo[0]..=r.hi[0] {
+                    least = energy_at([x, y, z]).map_or(least, |e| least.min(e));
+                }
+            }
+        }
+        if least < r.bound_j {
+            violated += 1;
+        }
+        if let (Some(margin_j), true) = (r.model_margin_j, least.is_finite()) {
+            model_regions += 1;
+            let residual_j = margin_j / settings.safety_factor;
+            needed.push(if residual_j > 0.0 {
+                ((r.bound_j + margin_j - least) / residual_j).max(0.0)
+            } else {
+                0.0
+            });
+        }
+    }
+    needed.sort_by(f64::total_cmp);
+    let quantile = |q: f64| needed.get(((needed.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0);
+    println!(
+        "pruned regions: {}, bound above the least energy in the region: {violated}; model-bounded with a feasible point: {model_regions}, safety factor needed: median {:.2}, 99 % {:.2}, 99.9 % {:.2}, max {:.2} (used {}); needing more than 1: {}, 1.5: {}, 2: {}",
+        refine.pruned().len(),
+        quantile(0.5),
+        quantile(0.99),
+        quantile(0.999),
+        quantile(1.0),
+        settings.safety_factor,
+        needed.iter().filter(|&&s| s > 1.0).count(),
+        needed.iter().filter(|&&s| s > 1.5).count(),
+        needed.iter().filter(|&&s| s > 2.0).count(),
+    );
     Ok(())
 }
 

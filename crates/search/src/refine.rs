@@ -109,6 +109,21 @@ pub struct LevelReport {
     pub refined_by_model: usize,
 }
 
+/// A region refine did not evaluate, and why: the grid points of `lo..=hi` (fine indices per
+/// axis, x y z) were not all evaluated because their lower bound `bound_j` could not beat the
+/// incumbent less the tolerance. Kept so that a rule can be checked against an exhaustive scan
+/// (`cargo run --release -p ps-search --example refine_replay`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PrunedRegion {
+    pub lo: [usize; 3],
+    pub hi: [usize; 3],
+    /// The lower bound (J) that pruned it.
+    pub bound_j: f64,
+    /// The bound's margin (J): the safety factor times the model's largest residual, for a
+    /// region bounded by a model; `None` for the slope, curvature or infeasibility rules.
+    pub model_margin_j: Option<f64>,
+}
+
 /// What the lattice stage did.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct GridReport {
@@ -225,6 +240,7 @@ pub struct GridRefine {
     next: usize,
     asked: Vec<[usize; 3]>,
     report: GridReport,
+    pruned: Vec<PrunedRegion>,
     done: bool,
 }
 
@@ -314,6 +330,7 @@ impl GridRefine {
             pending: Vec::new(),
             next: 0,
             asked: Vec::new(),
+            pruned: Vec::new(),
             done: false,
         };
         refine.start_level(cells);
@@ -327,6 +344,11 @@ impl GridRefine {
 
     pub fn report(&self) -> &GridReport {
         &self.report
+    }
+
+    /// The regions pruned so far, in the order decided.
+    pub fn pruned(&self) -> &[PrunedRegion] {
+        &self.pruned
     }
 
     /// Evaluated grid points by energy (feasible only), lowest first, ties by fine index.
@@ -444,16 +466,21 @@ impl GridRefine {
     /// [`MIN_FIT_POINTS`] are feasible, the cell is flat along an axis, or the points do not
     /// determine a quadratic.
     fn fit_around(&self, cell: &Cell) -> Option<QuadraticFit> {
+        (FIT_REACH_WIDTHS..=FIT_REACH_MAX_WIDTHS).find_map(|reach| self.fit_reaching(cell, reach))
+    }
+
+    /// [`GridRefine::fit_around`] over the lattice reaching `reach` widths beyond the cell.
+    fn fit_reaching(&self, cell: &Cell, reach: usize) -> Option<QuadraticFit> {
         let width: [usize; 3] = [0, 1, 2].map(|a| cell.hi[a] - cell.lo[a]);
         if width.contains(&0) {
             return None;
         }
         let counts = self.grid.counts;
         let along = |a: usize| -> Vec<usize> {
-            (0..=FIT_REACH_WIDTHS)
+            (0..=reach)
                 .rev()
                 .map(|k| cell.lo[a].checked_sub(k * width[a]))
-                .chain((0..=FIT_REACH_WIDTHS).map(|k| Some(cell.hi[a] + k * width[a])))
+                .chain((0..=reach).map(|k| Some(cell.hi[a] + k * width[a])))
                 .flatten()
                 .filter(|&i| i < counts[a])
                 .collect()
@@ -530,6 +557,12 @@ impl GridRefine {
                     children.extend(cell.halves(slope, curvature, bound_j, model));
                 } else {
                     level.pruned_infeasible += 1;
+                    self.pruned.push(PrunedRegion {
+                        lo: cell.lo,
+                        hi: cell.hi,
+                        bound_j: if m.rejected_in_motion { bound_j } else { f64::INFINITY },
+                        model_margin_j: None,
+                    });
                 }
                 continue;
             };
@@ -540,6 +573,12 @@ impl GridRefine {
                 let bound_j = lowest.min(model_j);
                 if bound_j >= target_j {
                     level.pruned_by_bound += 1;
+                    self.pruned.push(PrunedRegion {
+                        lo: cell.lo,
+                        hi: cell.hi,
+                        bound_j,
+                        model_margin_j: Some(margin_j),
+                    });
                     continue;
                 }
                 level.refined += 1;
@@ -550,7 +589,18 @@ impl GridRefine {
                         for y in cell.lo[1]..=cell.hi[1] {
                             for x in cell.lo[0]..=cell.hi[0] {
                                 let i = [x, y, z];
-                                if !self.values.contains_key(&i) && fit.at(i) - margin_j < target_j {
+                                if self.values.contains_key(&i) {
+                                    continue;
+                                }
+                                let point_bound_j = fit.at(i) - margin_j;
+                                if point_bound_j >= target_j {
+                                    self.pruned.push(PrunedRegion {
+                                        lo: i,
+                                        hi: i,
+                                        bound_j: point_bound_j,
+                                        model_margin_j: Some(margin_j),
+                                    });
+                                } else {
                                     children.push(Cell {
                                         lo: i,
                                         hi: i,
@@ -584,6 +634,12 @@ impl GridRefine {
                 children.extend(cell.halves(slope, curvature, lowest - margin_j, None));
             } else {
                 level.pruned_by_bound += 1;
+                self.pruned.push(PrunedRegion {
+                    lo: cell.lo,
+                    hi: cell.hi,
+                    bound_j: lowest - margin_j,
+                    model_margin_j: None,
+                });
             }
         }
         self.report.levels.push(level);
@@ -639,6 +695,7 @@ impl Optimizer for GridRefine {
 pub const MIN_FIT_POINTS: usize = 16;
 /// The lattice of a cell's model reaches this many cell widths beyond the cell on each side.
 const FIT_REACH_WIDTHS: usize = 2;
+const FIT_REACH_MAX_WIDTHS: usize = 4;
 /// A fit whose smallest singular value is below this fraction of its largest is not trusted
 /// (the points nearly lie on a surface that does not determine a quadratic).
 const FIT_CONDITION_MIN: f64 = 1e-6;
