@@ -614,7 +614,21 @@ impl GridRefine {
                         }
                     }
                 } else {
-                    children.extend(cell.halves(slope, curvature, bound_j, model));
+                    // Halves whose points the model already puts out of reach of the target are
+                    // pruned before their corners are evaluated.
+                    for child in cell.halves(slope, curvature, bound_j, model) {
+                        let child_bound_j = fit.least_in(&child) - margin_j;
+                        if child_bound_j < target_j {
+                            children.push(child);
+                        } else {
+                            self.pruned.push(PrunedRegion {
+                                lo: child.lo,
+                                hi: child.hi,
+                                bound_j: child_bound_j,
+                                model_margin_j: Some(margin_j),
+                            });
+                        }
+                    }
                 }
                 continue;
             }
