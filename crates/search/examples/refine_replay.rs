@@ -135,7 +135,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let p = grid.point((i[0] + nx * (i[1] + ny * i[2])) as u64);
         outcomes.get(&key([p.x, p.y, p.z])).and_then(Outcome::energy_j)
     };
-    let (mut violated, mut model_regions, mut needed) = (0usize, 0usize, Vec::new());
+    let (mut violated, mut pocket, mut model_regions, mut needed) = (0usize, 0usize, 0usize, Vec::new());
     for r in refine.pruned() {
         let mut least = f64::INFINITY;
         for z in r.lo[2]..=r.hi[2] {
@@ -147,6 +147,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         if least < r.bound_j {
             violated += 1;
+            if r.bound_j == f64::INFINITY {
+                pocket += 1;
+            }
         }
         if let (Some(margin_j), true) = (r.model_margin_j, least.is_finite()) {
             model_regions += 1;
@@ -161,7 +164,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     needed.sort_by(f64::total_cmp);
     let quantile = |q: f64| needed.get(((needed.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0);
     println!(
-        "pruned regions: {}, bound above the least energy in the region: {violated}; model-bounded with a feasible point: {model_regions}, safety factor needed: median {:.2}, 99 % {:.2}, 99.9 % {:.2}, max {:.2} (used {}); needing more than 1: {}, 1.5: {}, 2: {}",
+        "pruned regions: {}, bound above the least energy in the region: {violated} ({pocket} of them out of reach at every corner yet holding a feasible point); model-bounded with a feasible point: {model_regions}, safety factor needed: median {:.2}, 99 % {:.2}, 99.9 % {:.2}, max {:.2} (used {}); needing more than 1: {}, 1.5: {}, 2: {}",
         refine.pruned().len(),
         quantile(0.5),
         quantile(0.99),

@@ -135,32 +135,13 @@ pub struct GridReport {
     pub levels: Vec<LevelReport>,
 }
 
-/// What a cell's corners say (see [`GridRefine::measure`]).
-struct Measured {
-    /// Least energy of a feasible corner (J); `None`: no corner is feasible.
-    lowest_j: Option<f64>,
-    all_feasible: bool,
-    /// Some corner was rejected after the quick check.
-    rejected_in_motion: bool,
-    /// Steepest slope between two feasible corners (J/m).
-    slope_j_m: Option<f64>,
-    /// Largest second difference along an axis through a corner at the cell's width (J/m^2).
-    curvature_j_m2: Option<f64>,
-    /// The farthest a point of the cell is from a feasible corner (m).
-    reach_m: f64,
-}
-
-/// A box of the fine grid: inclusive fine-index ranges per axis, and the steepest slope (J/m)
-/// measured in its ancestors.
+/// A box of the fine grid: inclusive fine-index ranges per axis.
 #[derive(Clone, Copy, Debug)]
 struct Cell {
     lo: [usize; 3],
     hi: [usize; 3],
-    inherited_slope_j_m: f64,
-    /// The largest second difference (J/m^2) measured in its ancestors.
-    inherited_curvature_j_m2: f64,
-    /// The parent's least feasible corner energy less its bound's margin (J): what a cell
-    /// without a feasible corner of its own could hold at best; `-inf` at the coarse level.
+    /// The parent's bound (J): what a cell without a feasible corner or model of its own could
+    /// hold at best; `-inf` at the coarse level.
     inherited_bound_j: f64,
     /// The energy model of the nearest ancestor that had one (see [`GridRefine::fit_around`]):
     /// the bound of a cell without a model of its own.
@@ -185,7 +166,14 @@ impl Cell {
         (0..3).all(|a| self.hi[a] - self.lo[a] <= 1)
     }
 
-    fn halves(&self, slope: f64, curvature: f64, bound_j: f64, model: Option<QuadraticFit>) -> Vec<Cell> {
+    /// The grid points of the cell, x fastest.
+    fn points(&self) -> impl Iterator<Item = [usize; 3]> + '_ {
+        (self.lo[2]..=self.hi[2]).flat_map(move |z| {
+            (self.lo[1]..=self.hi[1]).flat_map(move |y| (self.lo[0]..=self.hi[0]).map(move |x| [x, y, z]))
+        })
+    }
+
+    fn halves(&self, bound_j: f64, model: Option<QuadraticFit>) -> Vec<Cell> {
         let split = |a: usize| -> Vec<(usize, usize)> {
             let (lo, hi) = (self.lo[a], self.hi[a]);
             if hi - lo >= 2 {
@@ -203,8 +191,6 @@ impl Cell {
                     v.push(Cell {
                         lo: [xl, yl, zl],
                         hi: [xh, yh, zh],
-                        inherited_slope_j_m: slope,
-                        inherited_curvature_j_m2: curvature,
                         inherited_bound_j: bound_j,
                         model,
                     });
@@ -307,8 +293,6 @@ impl GridRefine {
                     cells.push(Cell {
                         lo: [xl, yl, zl],
                         hi: [xh, yh, zh],
-                        inherited_slope_j_m: 0.0,
-                        inherited_curvature_j_m2: 0.0,
                         inherited_bound_j: f64::NEG_INFINITY,
                         model: None,
                     });
@@ -398,68 +382,6 @@ impl GridRefine {
         self.cells = cells;
     }
 
-    /// What the evaluated corners of `cell` (and their lattice neighbours) say.
-    fn measure(&self, cell: &Cell) -> Measured {
-        let step = self.settings.grid_step_m;
-        let corners = cell.corners();
-        let feasible: Vec<([f64; 3], f64)> = corners
-            .iter()
-            .filter_map(|c| {
-                self.values
-                    .get(c)
-                    .copied()
-                    .flatten()
-                    .map(|e| (c.map(|i| i as f64 * step), e))
-            })
-            .collect();
-        let mut slope: Option<f64> = None;
-        for (k, (a, ea)) in feasible.iter().enumerate() {
-            for (b, eb) in &feasible[k + 1..] {
-                let d = ((0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>()).sqrt();
-                if d > 0.0 {
-                    slope = Some(slope.unwrap_or(0.0).max((ea - eb).abs() / d));
-                }
-            }
-        }
-        let mut curvature: Option<f64> = None;
-        for c in &corners {
-            for a in 0..3 {
-                let w = cell.hi[a] - cell.lo[a];
-                if w > 0 {
-                    if let Some(d2) = self.second_difference(*c, a, w) {
-                        let w_m = w as f64 * step;
-                        curvature = Some(curvature.unwrap_or(0.0).max(d2.abs() / (w_m * w_m)));
-                    }
-                }
-            }
-        }
-        // The farthest point of the cell from its nearest feasible corner, looked for among the
-        // 27 points of the cell's 3 x 3 x 3 lattice (corners, edge and face midpoints, centre):
-        // exact when the feasible corners are all but one, a face or an edge; within a few per
-        // cent otherwise (the safety factor covers that).
-        let mut reach_m: f64 = 0.0;
-        if !feasible.is_empty() {
-            for k in 0..27 {
-                let t = [k % 3, (k / 3) % 3, k / 9];
-                let x: [f64; 3] = [0, 1, 2]
-                    .map(|a| (cell.lo[a] as f64 + (cell.hi[a] - cell.lo[a]) as f64 * t[a] as f64 / 2.0) * step);
-                let nearest = feasible
-                    .iter()
-                    .map(|(c, _)| ((0..3).map(|a| (x[a] - c[a]).powi(2)).sum::<f64>()).sqrt())
-                    .fold(f64::INFINITY, f64::min);
-                reach_m = reach_m.max(nearest);
-            }
-        }
-        Measured {
-            reach_m,
-            lowest_j: feasible.iter().map(|f| f.1).reduce(f64::min),
-            all_feasible: feasible.len() == corners.len(),
-            rejected_in_motion: corners.iter().any(|c| self.rejected_in_motion.contains(c)),
-            slope_j_m: slope,
-            curvature_j_m2: curvature,
-        }
-    }
-
     /// The quadratic of least squares through the feasible points evaluated on the cell's own
     /// lattice (spacing the cell's width along each axis) from one width before the cell to one
     /// after (4 x 4 x 4 lattice points, the cell's corners included); `None` when fewer than
@@ -500,160 +422,102 @@ impl GridRefine {
         QuadraticFit::new(&points, centre, width)
     }
 
-    /// `E(c - w e_a) - 2 E(c) + E(c + w e_a)` (J) where all three are evaluated and feasible.
-    fn second_difference(&self, c: [usize; 3], a: usize, w: usize) -> Option<f64> {
-        if c[a] < w {
-            return None;
-        }
-        let at = |i: usize| {
-            let mut p = c;
-            p[a] = i;
-            self.values.get(&p).copied().flatten()
-        };
-        Some(at(c[a] - w)? - 2.0 * at(c[a])? + at(c[a] + w)?)
-    }
-
     /// Decides every cell of the level (prune or halve) and starts the next level.
     fn decide_level(&mut self) {
         let incumbent = self.incumbent();
         let target_j = incumbent - self.settings.relative_tolerance * incumbent.abs();
-        let step = self.settings.grid_step_m;
         let mut level = self.report.levels.pop().unwrap_or_default();
         let cells: Vec<Cell> = std::mem::take(&mut self.cells)
             .into_iter()
             .filter(|c| !c.is_finest())
             .collect();
-        // First the measurements of every cell, and the steepest of the level: the estimate for
-        // a cell too close to the boundary to measure its own (fewer than two feasible corners,
-        // no second difference).
-        let measured: Vec<Measured> = cells.iter().map(|c| self.measure(c)).collect();
-        let level_slope = measured.iter().filter_map(|m| m.slope_j_m).fold(0.0, f64::max);
-        let level_curvature = measured.iter().filter_map(|m| m.curvature_j_m2).fold(0.0, f64::max);
         let mut children = Vec::new();
-        for (cell, m) in cells.iter().zip(&measured) {
-            let slope = m.slope_j_m.unwrap_or(level_slope.max(cell.inherited_slope_j_m));
-            let curvature = m
-                .curvature_j_m2
-                .unwrap_or(level_curvature.max(cell.inherited_curvature_j_m2));
-            // The local quadratic model of the energy (its own, else its nearest ancestor's): the
-            // cell's bound is the model's least value over its grid points (or the least
+        for cell in &cells {
+            let corners = cell.corners();
+            let lowest = corners
+                .iter()
+                .filter_map(|c| self.values.get(c).copied().flatten())
+                .reduce(f64::min);
+            let rejected_in_motion = corners.iter().any(|c| self.rejected_in_motion.contains(c));
+            if lowest.is_some() && corners.iter().any(|c| self.values.get(c).copied().flatten().is_none()) {
+                level.boundary += 1;
+            }
+            // The local quadratic model of the energy (its own, else its nearest ancestor's):
+            // the cell's bound is the model's least value over its grid points (or the least
             // feasible corner, if lower) less the safety factor times the model's largest
             // residual; see `fit_around`.
             let own = self.fit_around(cell);
             level.fitted += usize::from(own.is_some());
             let model = own.or(cell.model);
-            let model_bound_j = model.map(|fit| {
-                let margin_j = self.settings.safety_factor * fit.max_residual_j;
-                (fit.least_in(cell) - margin_j, margin_j, fit)
-            });
-            let Some(lowest) = m.lowest_j else {
+            let margin_j = model.map_or(0.0, |fit| self.settings.safety_factor * fit.max_residual_j);
+            let model_bound_j = model.map(|fit| fit.least_in(cell) - margin_j);
+            let Some(lowest) = lowest else {
                 // Out of reach at every corner: pruned. Rejected during the motion (joint
                 // limits, collision: a region the best may sit next to): looked into while the
                 // model's (else the parent's) bound could beat the incumbent.
-                let bound_j = model_bound_j.map_or(cell.inherited_bound_j, |b| b.0);
-                if m.rejected_in_motion && bound_j < target_j {
+                let bound_j = model_bound_j.unwrap_or(cell.inherited_bound_j);
+                if rejected_in_motion && bound_j < target_j {
                     level.refined += 1;
                     level.boundary += 1;
-                    children.extend(cell.halves(slope, curvature, bound_j, model));
+                    children.extend(cell.halves(bound_j, model));
                 } else {
                     level.pruned_infeasible += 1;
                     self.pruned.push(PrunedRegion {
                         lo: cell.lo,
                         hi: cell.hi,
-                        bound_j: if m.rejected_in_motion { bound_j } else { f64::INFINITY },
-                        model_margin_j: None,
+                        bound_j: if rejected_in_motion { bound_j } else { f64::INFINITY },
+                        model_margin_j: model.filter(|_| rejected_in_motion).map(|_| margin_j),
                     });
                 }
                 continue;
             };
-            if !m.all_feasible {
-                level.boundary += 1;
-            }
-            if let Some((model_j, margin_j, fit)) = model_bound_j {
-                let bound_j = lowest.min(model_j);
-                if bound_j >= target_j {
-                    level.pruned_by_bound += 1;
-                    self.pruned.push(PrunedRegion {
-                        lo: cell.lo,
-                        hi: cell.hi,
-                        bound_j,
-                        model_margin_j: Some(margin_j),
-                    });
-                    continue;
-                }
+            let (Some(model_j), Some(fit)) = (model_bound_j, model) else {
+                // No model here nor in an ancestor (too few feasible points around): nothing
+                // bounds the cell, so it is halved.
                 level.refined += 1;
-                level.refined_by_model += 1;
-                if (0..3).all(|a| cell.hi[a] - cell.lo[a] <= 2) {
-                    // The last halving: only the grid points whose own bound could win.
-                    for z in cell.lo[2]..=cell.hi[2] {
-                        for y in cell.lo[1]..=cell.hi[1] {
-                            for x in cell.lo[0]..=cell.hi[0] {
-                                let i = [x, y, z];
-                                if self.values.contains_key(&i) {
-                                    continue;
-                                }
-                                let point_bound_j = fit.at(i) - margin_j;
-                                if point_bound_j >= target_j {
-                                    self.pruned.push(PrunedRegion {
-                                        lo: i,
-                                        hi: i,
-                                        bound_j: point_bound_j,
-                                        model_margin_j: Some(margin_j),
-                                    });
-                                } else {
-                                    children.push(Cell {
-                                        lo: i,
-                                        hi: i,
-                                        inherited_slope_j_m: slope,
-                                        inherited_curvature_j_m2: curvature,
-                                        inherited_bound_j: bound_j,
-                                        model,
-                                    });
-                                }
-                            }
-                        }
-                    }
-                } else {
-                    // Halves whose points the model already puts out of reach of the target are
-                    // pruned before their corners are evaluated.
-                    for child in cell.halves(slope, curvature, bound_j, model) {
-                        let child_bound_j = fit.least_in(&child) - margin_j;
-                        if child_bound_j < target_j {
-                            children.push(child);
-                        } else {
-                            self.pruned.push(PrunedRegion {
-                                lo: child.lo,
-                                hi: child.hi,
-                                bound_j: child_bound_j,
-                                model_margin_j: Some(margin_j),
-                            });
-                        }
-                    }
-                }
+                children.extend(cell.halves(f64::NEG_INFINITY, None));
                 continue;
-            }
-            let widths_m = [0, 1, 2].map(|a| (cell.hi[a] - cell.lo[a]) as f64 * step);
-            let margin_j = if m.all_feasible {
-                // The multilinear interpolant of the corners takes its least value at a corner,
-                // and a function whose second derivatives are at most M departs from it by at
-                // most sum M w_a^2 / 8 inside the cell.
-                self.settings.safety_factor * curvature * widths_m.iter().map(|w| w * w).sum::<f64>() / 8.0
-            } else {
-                // At the feasibility boundary: a slope bound over the farthest a point of the
-                // cell is from a feasible corner.
-                self.settings.safety_factor * slope * m.reach_m
             };
-            if lowest - margin_j < target_j {
-                level.refined += 1;
-                children.extend(cell.halves(slope, curvature, lowest - margin_j, None));
-            } else {
+            let bound_j = lowest.min(model_j);
+            if bound_j >= target_j {
                 level.pruned_by_bound += 1;
                 self.pruned.push(PrunedRegion {
                     lo: cell.lo,
                     hi: cell.hi,
-                    bound_j: lowest - margin_j,
-                    model_margin_j: None,
+                    bound_j,
+                    model_margin_j: Some(margin_j),
                 });
+                continue;
+            }
+            level.refined += 1;
+            level.refined_by_model += 1;
+            // The halves (or, at the last halving, the grid points) the model already puts out
+            // of reach of the target are pruned before they are evaluated.
+            let parts: Vec<Cell> = if (0..3).all(|a| cell.hi[a] - cell.lo[a] <= 2) {
+                cell.points()
+                    .filter(|i| !self.values.contains_key(i))
+                    .map(|i| Cell {
+                        lo: i,
+                        hi: i,
+                        inherited_bound_j: bound_j,
+                        model,
+                    })
+                    .collect()
+            } else {
+                cell.halves(bound_j, model)
+            };
+            for part in parts {
+                let part_bound_j = fit.least_in(&part) - margin_j;
+                if part_bound_j < target_j {
+                    children.push(part);
+                } else {
+                    self.pruned.push(PrunedRegion {
+                        lo: part.lo,
+                        hi: part.hi,
+                        bound_j: part_bound_j,
+                        model_margin_j: Some(margin_j),
+                    });
+                }
             }
         }
         self.report.levels.push(level);
@@ -714,6 +578,11 @@ const FIT_REACH_MAX_WIDTHS: usize = 4;
 /// (the points nearly lie on a surface that does not determine a quadratic).
 const FIT_CONDITION_MIN: f64 = 1e-6;
 
+/// The least error (a fraction of the energy) a model is taken to have: its residuals at its own
+/// points vanish where the energy is almost a quadratic there, its error between them need not
+/// (5 mJ at 500 J; the simulator's timing grid moves the energy by more).
+const MODEL_ERROR_FLOOR: f64 = 1e-5;
+
 /// `1, u, v, w, u^2, v^2, w^2, uv, uw, vw`.
 fn quadratic_terms(u: [f64; 3]) -> [f64; 10] {
     [
@@ -755,7 +624,8 @@ impl QuadraticFit {
             return None;
         }
         let x = svd.solve(&b, 0.0).ok()?;
-        let max_residual_j = (a * &x - b).amax();
+        let floor_j = MODEL_ERROR_FLOOR * b.amax();
+        let max_residual_j = (a * &x - b).amax().max(floor_j);
         let mut coefficients = [0.0; 10];
         coefficients.copy_from_slice(x.as_slice());
         max_residual_j.is_finite().then_some(QuadraticFit {
@@ -773,15 +643,7 @@ impl QuadraticFit {
 
     /// The model's least value over the grid points of `cell` (J).
     fn least_in(&self, cell: &Cell) -> f64 {
-        let mut least = f64::INFINITY;
-        for z in cell.lo[2]..=cell.hi[2] {
-            for y in cell.lo[1]..=cell.hi[1] {
-                for x in cell.lo[0]..=cell.hi[0] {
-                    least = least.min(self.at([x, y, z]));
-                }
-            }
-        }
-        least
+        cell.points().map(|i| self.at(i)).fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -938,6 +800,132 @@ mod tests {
         }
         let mut one = GridRefine::new(space(), settings).unwrap();
         assert_eq!(drive(&mut one, 1, &bowl), asked);
+    }
+
+    /// A smooth energy that is not a quadratic (a ripple of 0.5 J on a tilt and a bowl), whose
+    /// least feasible value lies on a curved feasibility boundary (`x >= b(y, z)`): the slope
+    /// of 40 J/m along x pushes the minimum onto it. Infeasible points within 0.05 m of the
+    /// boundary are rejected "in the motion" (stage `full`, as joint limits are), farther ones
+    /// by the quick check.
+    fn on_boundary(p: [f64; 3]) -> Result<f64, &'static str> {
+        let excess = p[0] - (0.05 + 0.8 * (p[1] - 0.12).powi(2) + 0.5 * (p[2] - 0.1).powi(2));
+        if excess < -0.05 {
+            return Err("quick");
+        }
+        if excess < 0.0 {
+            return Err("full");
+        }
+        Ok(100.0
+            + 40.0 * p[0]
+            + 60.0 * ((p[1] - 0.12).powi(2) + (p[2] - 0.08).powi(2))
+            + 0.5 * (9.0 * p[0]).sin() * (7.0 * p[1]).cos())
+    }
+
+    fn drive_staged(g: &mut GridRefine, max: usize, f: &dyn Fn([f64; 3]) -> Result<f64, &'static str>) -> Vec<Point> {
+        let mut all = Vec::new();
+        loop {
+            let pts = g.ask(max);
+            if pts.is_empty() {
+                return all;
+            }
+            let told: Vec<(Point, Outcome)> = pts
+                .iter()
+                .map(|p| {
+                    let o = match f(p.position_m) {
+                        Ok(energy_j) => Outcome::Feasible {
+                            energy_j,
+                            cycle_time_s: Some(1.0),
+                        },
+                        Err(stage) => Outcome::Infeasible {
+                            stage: stage.into(),
+                            code: "limit".into(),
+                            detail: String::new(),
+                        },
+                    };
+                    (*p, o)
+                })
+                .collect();
+            g.tell(&told);
+            all.extend(pts);
+        }
+    }
+
+    #[test]
+    fn finds_a_minimum_on_the_feasibility_boundary_and_every_pruned_bound_holds() {
+        let settings = RefineSettings::new(0.01);
+        let mut g = GridRefine::new(space(), settings).unwrap();
+        let asked = drive_staged(&mut g, 64, &on_boundary);
+        let grid = *g.grid();
+        let [nx, ny, _] = grid.counts;
+        let at = |i: [usize; 3]| {
+            let p = grid.point((i[0] + nx * (i[1] + ny * i[2])) as u64);
+            on_boundary([p.x, p.y, p.z]).ok()
+        };
+        let exhaustive = (0..grid.len())
+            .filter_map(|i| {
+                let p = grid.point(i);
+                on_boundary([p.x, p.y, p.z]).ok()
+            })
+            .fold(f64::INFINITY, f64::min);
+        // The minimum is on the boundary: a grid step further into the feasible side costs more.
+        let best = g.ranked()[0].0.position_m;
+        assert!(on_boundary([best[0] - 0.01, best[1], best[2]]).is_err(), "{best:?}");
+        assert_eq!(g.ranked()[0].1, exhaustive);
+        assert!((asked.len() as u64) * 4 < grid.len(), "{} of {}", asked.len(), grid.len());
+        // No pruned region holds a feasible point below the bound that pruned it (the model's
+        // residual margin covers the ripple), and the model bounded most of them.
+        assert!(g.pruned().iter().filter(|r| r.model_margin_j.is_some()).count() * 2 > g.pruned().len());
+        for r in g.pruned() {
+            for z in r.lo[2]..=r.hi[2] {
+                for y in r.lo[1]..=r.hi[1] {
+                    for x in r.lo[0]..=r.hi[0] {
+                        if let Some(e) = at([x, y, z]) {
+                            assert!(e >= r.bound_j, "{r:?} holds {e} J at {:?}", [x, y, z]);
+                        }
+                    }
+                }
+            }
+        }
+        let mut one = GridRefine::new(space(), settings).unwrap();
+        assert_eq!(drive_staged(&mut one, 1, &on_boundary), asked);
+    }
+
+    #[test]
+    fn the_model_of_a_quadratic_is_exact_and_its_least_value_is_on_the_grid() {
+        let q = |i: [usize; 3]| {
+            let u = i.map(|v| v as f64);
+            3.0 + 0.5 * (u[0] - 4.3).powi(2) + 0.25 * (u[1] - 2.0).powi(2) + (u[2] - 5.0).powi(2) + 0.1 * u[0] * u[1]
+        };
+        let mut points = Vec::new();
+        for z in [2, 4, 6, 8] {
+            for y in [0, 2, 4, 6] {
+                for x in [2, 4, 6, 8] {
+                    points.push(([x, y, z], q([x, y, z])));
+                }
+            }
+        }
+        let fit = QuadraticFit::new(&points, [5.0, 3.0, 5.0], [2, 2, 2]).unwrap();
+        assert!(fit.max_residual_j <= MODEL_ERROR_FLOOR * 100.0, "{}", fit.max_residual_j);
+        let cell = Cell {
+            lo: [4, 2, 4],
+            hi: [6, 4, 6],
+            inherited_bound_j: f64::NEG_INFINITY,
+            model: None,
+        };
+        let mut least = f64::INFINITY;
+        for z in 4..=6 {
+            for y in 2..=4 {
+                for x in 4..=6 {
+                    assert!((fit.at([x, y, z]) - q([x, y, z])).abs() < 1e-9);
+                    least = least.min(q([x, y, z]));
+                }
+            }
+        }
+        assert!((fit.least_in(&cell) - least).abs() < 1e-9);
+        // Too few points, or points on one plane: no model.
+        assert!(QuadraticFit::new(&points[..MIN_FIT_POINTS - 1], [5.0, 3.0, 5.0], [2, 2, 2]).is_none());
+        let flat: Vec<([usize; 3], f64)> = points.iter().filter(|p| p.0[2] == 4).cloned().collect();
+        assert!(QuadraticFit::new(&flat, [5.0, 3.0, 5.0], [2, 2, 2]).is_none());
     }
 
     #[test]
