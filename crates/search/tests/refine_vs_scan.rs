@@ -1,19 +1,18 @@
-//! `refine` against the exhaustive scan of the same grid (20 mm, a box around the best of the
-//! default box, v1000): the
-//! same best placement (or one within 0.1 % of its energy) with several times fewer full
-//! simulations, and the local stage's gain.
+//! `refine` against the exhaustive scan of the same grid, the whole default box at 40 mm, v1000:
+//! the same best placement (or one within 0.1 % of its energy) with several times fewer full
+//! simulations, and the local stage's gain. (The 20 mm case of the issue is in the README's
+//! Search section, measured with `refine_replay` and the CLI.)
 
 use ps_search::{minimise, Evaluator, RefineSearch, RefineSettings, SearchSpace};
 use std::sync::atomic::AtomicBool;
 
-/// The grid of the comparison (m): the 20 mm of the issue, in a box small enough for CI.
-const GRID_STEP_M: f64 = 0.02;
-/// The box (m): 0.6 x 0.5 x 0.4 around the best of the default box, (-0.26, -0.82, 0.54).
-const BOX_MIN_M: [f64; 3] = [-0.56, -1.06, 0.34];
-const BOX_MAX_M: [f64; 3] = [0.04, -0.56, 0.74];
-/// The full-simulation ratio asserted: measured 5653 / 3195 = 1.77 in this box, which holds the
-/// best and little else (the ratio of the whole default box is in the README's Search section).
-const MIN_RATIO: f64 = 1.6;
+/// The grid of the comparison (m): the default box at 40 mm costs about 8 s of CPU to scan.
+const GRID_STEP_M: f64 = 0.04;
+/// The full-simulation ratio asserted: measured 10,047 / 2,610 = 3.85 at 40 mm (the coarser the
+/// grid, the less there is to prune: 11.3x at 20 mm, 2.3x at 60 mm).
+const MIN_RATIO: f64 = 3.5;
+/// refine's answer may be this fraction above the exhaustive best (the issue's acceptance).
+const RELATIVE_TOLERANCE: f64 = 1e-3;
 
 #[test]
 fn refine_finds_the_exhaustive_best_of_the_same_grid_with_fewer_full_simulations() {
@@ -21,14 +20,15 @@ fn refine_finds_the_exhaustive_best_of_the_same_grid_with_fewer_full_simulations
     let mut config = ps_scan::ScanConfig::new(repo.join("robots/irb1600/irb1600_10_12.urdf"));
     config.scene.speeds = vec![ps_motion::path::Speed::Tcp(1.0)];
     config.grid_step_m = GRID_STEP_M;
-    config.bounds = Some((BOX_MIN_M.into(), BOX_MAX_M.into()));
     let job = ps_scan::ScanJob::load(&config).unwrap();
     let report = ps_scan::run(&job, &mut ps_scan::DiscardRows, &|_| {}, &AtomicBool::new(false)).unwrap();
     let best = report.per_speed[0].best.as_ref().expect("a feasible placement");
     let exhaustive_full = report.counts.full.entered;
 
     let evaluator = Evaluator::load(&config.scene, &[ps_kinematics::Config::DEFAULT], None).unwrap();
-    let space = SearchSpace::new(BOX_MIN_M, BOX_MAX_M, [0.0, 0.0], None).unwrap();
+    // The scan's default box (the same lattice: points at whole multiples of the step).
+    let (min_m, max_m) = ps_scan::job::default_bounds(&evaluator.scene, &[0.0]).unwrap();
+    let space = SearchSpace::new(min_m.into(), max_m.into(), [0.0, 0.0], None).unwrap();
     let mut refine = RefineSearch::new(space, RefineSettings::new(GRID_STEP_M), 30).unwrap();
     let history = minimise(&mut refine, &evaluator, usize::MAX, &|_| {}, &AtomicBool::new(false)).unwrap();
     let r = refine.report();
@@ -38,7 +38,7 @@ fn refine_finds_the_exhaustive_best_of_the_same_grid_with_fewer_full_simulations
         .filter(|e| e.fully_simulated)
         .count() as u64;
     eprintln!(
-        "20 mm box: exhaustive best {:.3} J at {:?}, {} full simulations ({} feasible); refine best {grid_best:.3} J, {full} full simulations, {} evaluations; local {:?}",
+        "40 mm default box: exhaustive best {:.3} J at {:?}, {} full simulations ({} feasible); refine best {grid_best:.3} J, {full} full simulations, {} evaluations; local {:?}",
         best.energy_j,
         best.at,
         exhaustive_full,
@@ -47,14 +47,20 @@ fn refine_finds_the_exhaustive_best_of_the_same_grid_with_fewer_full_simulations
         r.local
     );
     assert!(history.finished);
+    assert_eq!(r.grid.grid_points, job.grid.len(), "refine's lattice is the scan's");
     assert!(
-        (grid_best - best.energy_j).abs() <= 1e-3 * best.energy_j,
+        grid_best <= best.energy_j * (1.0 + RELATIVE_TOLERANCE) && grid_best >= best.energy_j - 1e-9,
         "refine {grid_best} J, exhaustive {} J",
         best.energy_j
     );
     assert!(
         exhaustive_full as f64 >= MIN_RATIO * full as f64,
         "{exhaustive_full} exhaustive vs {full} refine"
+    );
+    // The per-level counts add up to the lattice stage's full simulations.
+    assert_eq!(
+        r.grid.levels.iter().map(|l| l.full_simulations as u64).sum::<u64>(),
+        full
     );
     // The local stage: in the box, never worse than the grid.
     let local = r.local.unwrap();
