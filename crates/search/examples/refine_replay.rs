@@ -108,11 +108,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut told = Vec::with_capacity(asked.len());
         for p in asked {
             // The scan writes no row for a grid point its capsule pre-filter skipped.
-            let outcome = outcomes.get(&key(p.position_m)).cloned().unwrap_or(Outcome::Infeasible {
-                stage: "capsule".into(),
-                code: "no_row".into(),
-                detail: String::new(),
-            });
+            let outcome = outcomes
+                .get(&key(p.position_m))
+                .cloned()
+                .unwrap_or(Outcome::Infeasible {
+                    stage: "capsule".into(),
+                    code: "no_row".into(),
+                    detail: String::new(),
+                });
             evaluations += 1;
             refine_full += usize::from(past_quick_check(&outcome));
             refine_feasible += usize::from(outcome.is_feasible());
@@ -120,7 +123,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         refine.tell(&told);
     }
-    let (best_point, best_j) = refine.ranked().first().map_or(([f64::NAN; 3], f64::NAN), |b| (b.0.position_m, b.1));
+    let (best_point, best_j) = refine
+        .ranked()
+        .first()
+        .map_or(([f64::NAN; 3], f64::NAN), |b| (b.0.position_m, b.1));
     println!(
         "refine: {evaluations} evaluations, {refine_full} full simulations ({:.2}x fewer), {refine_feasible} feasible, best {best_j:.3} J at {best_point:?} ({:+.4} % of the exhaustive best)",
         full as f64 / refine_full as f64,
@@ -136,6 +142,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         outcomes.get(&key([p.x, p.y, p.z])).and_then(Outcome::energy_j)
     };
     let (mut violated, mut pocket, mut model_regions, mut needed) = (0usize, 0usize, 0usize, Vec::new());
+    // The least energy in a region whose bound was wrong (J).
+    let mut least_violated_j = f64::INFINITY;
     for r in refine.pruned() {
         let mut least = f64::INFINITY;
         for z in r.lo[2]..=r.hi[2] {
@@ -147,6 +155,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         if least < r.bound_j {
             violated += 1;
+            least_violated_j = least_violated_j.min(least);
             if r.bound_j == f64::INFINITY {
                 pocket += 1;
             }
@@ -162,10 +171,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     needed.sort_by(f64::total_cmp);
-    let quantile = |q: f64| needed.get(((needed.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0.0);
+    let quantile = |q: f64| {
+        needed
+            .get(((needed.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
     println!(
-        "pruned regions: {}, bound above the least energy in the region: {violated} ({pocket} of them out of reach at every corner yet holding a feasible point); model-bounded with a feasible point: {model_regions}, safety factor needed: median {:.2}, 99 % {:.2}, 99.9 % {:.2}, max {:.2} (used {}); needing more than 1: {}, 1.5: {}, 2: {}",
+        "pruned regions: {}, bound above the least energy in the region: {violated} ({pocket} of them out of reach at every corner yet holding a feasible point; the least energy in any of them {:+.2} % from the best); model-bounded with a feasible point: {model_regions}, safety factor needed: median {:.2}, 99 % {:.2}, 99.9 % {:.2}, max {:.2} (used {}); needing more than 1: {}, 1.5: {}, 2: {}",
         refine.pruned().len(),
+        (least_violated_j / best.0 - 1.0) * 100.0,
         quantile(0.5),
         quantile(0.99),
         quantile(0.999),

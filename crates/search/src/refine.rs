@@ -8,25 +8,30 @@
 //! halved along each axis, its new corners evaluated, and so on down to cells of one step, whose
 //! points are all corners: every grid point of a cell that was never pruned is evaluated.
 //!
-//! The lower bound of a cell comes from the energy's measured smoothness, with a safety factor
-//! ([`DEFAULT_SAFETY_FACTOR`]) on what was measured, and a cell is kept while its bound is below
-//! the incumbent less [`DEFAULT_RELATIVE_TOLERANCE`] (0.1 %):
-//! - all corners feasible: the least corner energy less `M sum(w_a^2) / 8`, the interpolation
-//!   error of a function whose second derivatives are at most `M`, the largest second difference
-//!   measured along the lattice through the cell's corners (or its ancestors');
-//! - some corners infeasible (the feasibility boundary): the least feasible corner energy less the
-//!   steepest slope between feasible corners times the farthest a point of the cell is from a
-//!   feasible corner;
-//! - no corner feasible: pruned when every corner is out of reach (capsule or quick check); kept
-//!   while the parent's bound could win when a corner was rejected during the motion (joint
-//!   limits, collision: the bundled robot's best sits at a joint-limit boundary).
+//! The lower bound of a cell comes from a local model of the energy: the quadratic of least
+//! squares (`QuadraticFit`, 10 coefficients) through the feasible points evaluated on the
+//! cell's own lattice (spacing the cell's width) from 2 widths before the cell to 2 after
+//! (6 x 6 x 6 lattice points; 3 or 4 widths when fewer than [`MIN_FIT_POINTS`] of those are
+//! feasible). The bound is the model's least value over the cell's grid points (or the least
+//! feasible corner, if lower) less [`DEFAULT_SAFETY_FACTOR`] times the model's largest residual
+//! at the points it was fitted to; a cell is kept while its bound is below the incumbent less
+//! [`DEFAULT_RELATIVE_TOLERANCE`] (0.1 %). The model extrapolates the energy's trend across a
+//! feasibility boundary from the feasible side, which is where the bundled robot's best sits
+//! (a joint limit). A cell refined with a model first drops the halves (at the last halving:
+//! the grid points) whose own model bound cannot win, before evaluating them. A cell without a
+//! model (own or an ancestor's) is always halved; a cell without a feasible corner is pruned
+//! when every corner is out of reach (capsule or quick check), and kept while the model's (else
+//! the parent's) bound could win when a corner was rejected during the motion (joint limits,
+//! collision).
 //!
-//! A cell that cannot measure its own slope or curvature (fewer than two feasible corners, no
-//! second difference) takes the steepest of its level.
-//!
-//! What it can miss: a feasible pocket smaller than a coarse cell whose corners are all out of
-//! reach, and a minimum where the energy inside a cell is steeper (or curves more) than the safety
-//! factor times what was measured around it. See README ("Search") for the 20 mm case.
+//! This is a measured bound, not a proof: the residual at the fitted points says how well a
+//! quadratic describes the energy around the cell, not how far it can be off between them.
+//! Checked against the exhaustive 20 mm scan with `refine_replay` (every region refine pruned,
+//! against the least energy the scan found in it): 99.9 % of the model-bounded regions needed a
+//! factor of at most 1.41, one of 6,714 needed more than 2 (2.16), and none of the violated
+//! bounds was within 0.1 % of the best. What it can miss: a minimum in a region where the energy
+//! departs from the local quadratic by more than twice the fit's worst residual, and a feasible
+//! pocket smaller than a cell whose corners are all out of reach. See README ("Search").
 //!
 //! The yaw and the speed are fixed for `refine` (one `--yaw`, one `--speed`); the lattice is over
 //! the work-object origin only. [`RefineSearch`] runs this lattice, then the local stage
@@ -44,8 +49,8 @@ use std::collections::{BTreeSet, HashMap};
 /// 20 mm, 120 mm at 60 mm). Few enough corners to start cheaply, fine enough that the reach
 /// boundary and the collision regions of the bundled robot are seen.
 pub const DEFAULT_COARSE_SPACING_M: f64 = 0.16;
-/// The measured slope is multiplied by this before bounding a cell: the energy may be steeper
-/// inside a cell than between its corners (the corners of a cell across a valley see little slope).
+/// A model's largest residual is multiplied by this in a cell's bound: on the 20 mm case, 99.9 %
+/// of the pruned regions needed at most 1.41 and the worst 2.16 (`refine_replay`; module doc).
 pub const DEFAULT_SAFETY_FACTOR: f64 = 2.0;
 /// A cell is pruned when its lower bound cannot beat the incumbent by more than this fraction
 /// of the incumbent's energy: the acceptance (the exhaustive best, or one within 0.1 %).
@@ -60,7 +65,7 @@ pub struct RefineSettings {
     pub grid_step_m: f64,
     /// Coarse cells are `2^coarse_levels` fine steps wide.
     pub coarse_levels: u32,
-    /// Multiplies the measured energy slope in a cell's lower bound.
+    /// Multiplies the local model's largest residual in a cell's lower bound.
     pub safety_factor: f64,
     /// Prune a cell unless its lower bound is below `incumbent * (1 - relative_tolerance)`.
     pub relative_tolerance: f64,
@@ -91,13 +96,13 @@ pub struct LevelReport {
     pub cell_steps: usize,
     /// Cells whose corners were evaluated at this level.
     pub cells: usize,
-    /// Cells halved (their lower bound could beat the incumbent).
+    /// Cells halved (their lower bound could beat the incumbent, or no model bounds them).
     pub refined: usize,
     /// Cells pruned by the lower bound.
     pub pruned_by_bound: usize,
     /// Cells pruned because no corner is feasible.
     pub pruned_infeasible: usize,
-    /// Cells with feasible and infeasible corners (bounded by the slope rule).
+    /// Cells with feasible and infeasible corners (at a feasibility boundary).
     pub boundary: usize,
     /// New grid points evaluated for this level's cells.
     pub points: usize,
@@ -638,7 +643,11 @@ impl QuadraticFit {
 
     fn at(&self, i: [usize; 3]) -> f64 {
         let u = [0, 1, 2].map(|a| (i[a] as f64 - self.centre[a]) / self.width[a] as f64);
-        quadratic_terms(u).iter().zip(&self.coefficients).map(|(t, c)| t * c).sum()
+        quadratic_terms(u)
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(t, c)| t * c)
+            .sum()
     }
 
     /// The model's least value over the grid points of `cell` (J).
@@ -871,7 +880,12 @@ mod tests {
         let best = g.ranked()[0].0.position_m;
         assert!(on_boundary([best[0] - 0.01, best[1], best[2]]).is_err(), "{best:?}");
         assert_eq!(g.ranked()[0].1, exhaustive);
-        assert!((asked.len() as u64) * 4 < grid.len(), "{} of {}", asked.len(), grid.len());
+        assert!(
+            (asked.len() as u64) * 4 < grid.len(),
+            "{} of {}",
+            asked.len(),
+            grid.len()
+        );
         // No pruned region holds a feasible point below the bound that pruned it (the model's
         // residual margin covers the ripple), and the model bounded most of them.
         assert!(g.pruned().iter().filter(|r| r.model_margin_j.is_some()).count() * 2 > g.pruned().len());
@@ -905,7 +919,11 @@ mod tests {
             }
         }
         let fit = QuadraticFit::new(&points, [5.0, 3.0, 5.0], [2, 2, 2]).unwrap();
-        assert!(fit.max_residual_j <= MODEL_ERROR_FLOOR * 100.0, "{}", fit.max_residual_j);
+        assert!(
+            fit.max_residual_j <= MODEL_ERROR_FLOOR * 100.0,
+            "{}",
+            fit.max_residual_j
+        );
         let cell = Cell {
             lo: [4, 2, 4],
             hi: [6, 4, 6],
