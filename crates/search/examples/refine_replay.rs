@@ -9,8 +9,8 @@
 //! ```
 //!
 //! The scan must be of one speed and one yaw with `--rejected all` (the default), so that every
-//! grid point has a row. The box is the extent of the rows (the grid is aligned to multiples of
-//! the step, so this is the scan's own lattice). Prints the exhaustive counts, refine's counts
+//! grid point has a row. The box is the scan's (`settings.bounds_m` of the `summary.json` beside
+//! the placements; else the extent of the rows, which can shift refine's coarse lattice). Prints the exhaustive counts, refine's counts
 //! (evaluations, full simulations: past the quick check, feasible), its best, and per level the
 //! cells and what became of them.
 
@@ -89,6 +89,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         best.0,
         best.1
     );
+    // The scan's box, from its summary.json beside the placements (the rows' extent is smaller
+    // where the capsule pre-filter wrote no row, and would shift refine's coarse lattice).
+    let summary_path = std::path::Path::new(csv_path).with_file_name("summary.json");
+    if let Ok(text) = std::fs::read_to_string(&summary_path) {
+        let summary: serde_json::Value = serde_json::from_str(&text)?;
+        let corner = |name: &str| -> Option<[f64; 3]> {
+            let v = summary["settings"]["bounds_m"][name].as_array()?;
+            Some([v.first()?.as_f64()?, v.get(1)?.as_f64()?, v.get(2)?.as_f64()?])
+        };
+        if let (Some(lo), Some(hi)) = (corner("min"), corner("max")) {
+            (min_m, max_m) = (lo, hi);
+        }
+    }
     let space = SearchSpace::new(min_m, max_m, [0.0, 0.0], None)?;
     let mut settings = RefineSettings::new(grid_step_m);
     // Optional: coarse levels and safety factor, to compare rules.

@@ -28,10 +28,11 @@
 //! quadratic describes the energy around the cell, not how far it can be off between them.
 //! Checked against the exhaustive 20 mm scan with `refine_replay` (every region refine pruned,
 //! against the least energy the scan found in it): 99.9 % of the model-bounded regions needed a
-//! factor of at most 1.41, one of 6,714 needed more than 2 (2.16), and none of the violated
-//! bounds was within 0.1 % of the best. What it can miss: a minimum in a region where the energy
-//! departs from the local quadratic by more than twice the fit's worst residual, and a feasible
-//! pocket smaller than a cell whose corners are all out of reach. See README ("Search").
+//! factor of at most 1.19, 5 of 6,519 more than 1.5 (the worst 2.27), and the least energy in
+//! any region whose bound was wrong is 5.5 % above the best. What it can miss: a minimum in a
+//! region where the energy departs from the local quadratic by more than 1.5 times the fit's
+//! worst residual, and a feasible pocket smaller than a cell whose corners are all out of reach.
+//! See README ("Search").
 //!
 //! The yaw and the speed are fixed for `refine` (one `--yaw`, one `--speed`); the lattice is over
 //! the work-object origin only. [`RefineSearch`] runs this lattice, then the local stage
@@ -50,8 +51,10 @@ use std::collections::{BTreeSet, HashMap};
 /// boundary and the collision regions of the bundled robot are seen.
 pub const DEFAULT_COARSE_SPACING_M: f64 = 0.16;
 /// A model's largest residual is multiplied by this in a cell's bound: on the 20 mm case, 99.9 %
-/// of the pruned regions needed at most 1.41 and the worst 2.16 (`refine_replay`; module doc).
-pub const DEFAULT_SAFETY_FACTOR: f64 = 2.0;
+/// of the model-bounded pruned regions needed at most 1.19, 5 of 6,519 more than 1.5 (the worst
+/// 2.27), none of them near the best (`refine_replay`; module doc). 2 would cost 1.7x the full
+/// simulations (7.9x fewer than the scan instead of 13.7x) for those 5 regions.
+pub const DEFAULT_SAFETY_FACTOR: f64 = 1.5;
 /// A cell is pruned when its lower bound cannot beat the incumbent by more than this fraction
 /// of the incumbent's energy: the acceptance (the exhaustive best, or one within 0.1 %).
 pub const DEFAULT_RELATIVE_TOLERANCE: f64 = 1e-3;

@@ -8,9 +8,9 @@ use std::sync::atomic::AtomicBool;
 
 /// The grid of the comparison (m): the default box at 40 mm costs about 8 s of CPU to scan.
 const GRID_STEP_M: f64 = 0.04;
-/// The full-simulation ratio asserted: measured 10,047 / 2,610 = 3.85 at 40 mm (the coarser the
-/// grid, the less there is to prune: 11.3x at 20 mm, 2.3x at 60 mm).
-const MIN_RATIO: f64 = 3.5;
+/// The full-simulation ratio asserted: measured 10,047 / 1,935 = 5.2 at 40 mm (`refine_replay`;
+/// the coarser the grid, the less there is to prune: 13.7x at 20 mm, 4.2x at 60 mm).
+const MIN_RATIO: f64 = 4.5;
 /// refine's answer may be this fraction above the exhaustive best (the acceptance).
 const RELATIVE_TOLERANCE: f64 = 1e-3;
 
