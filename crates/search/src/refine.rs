@@ -628,7 +628,13 @@ impl QuadraticFit {
         let b = nalgebra::DVector::from_iterator(points.len(), points.iter().map(|p| p.1));
         let svd = a.clone().svd(true, true);
         let largest = svd.singular_values.max();
-        if !(svd.singular_values.min() > FIT_CONDITION_MIN * largest) {
+        // `is_gt` is false for NaN too: a fit of non-finite energies is not trusted either.
+        let well_conditioned = svd
+            .singular_values
+            .min()
+            .partial_cmp(&(FIT_CONDITION_MIN * largest))
+            .is_some_and(|o| o.is_gt());
+        if !well_conditioned {
             return None;
         }
         let x = svd.solve(&b, 0.0).ok()?;
