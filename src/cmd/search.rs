@@ -16,7 +16,8 @@ mod pareto;
 /// starts in three dimensions (about 20 each).
 pub const DEFAULT_LOCAL_EVALUATIONS: usize = 60;
 
-/// The search methods, all behind [`ps_search::Optimizer`].
+/// The search methods, all behind [`ps_search::Optimizer`]: the flag's spelling of
+/// [`ps_search::Method`], which builds them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Method {
     /// A coarse grid, then recursive refinement around every region that could still beat the
@@ -164,6 +165,15 @@ impl SearchArgs {
         }
     }
 
+    /// What the optimiser of --method needs besides the space (`grid_m`: --grid in metres).
+    fn method_settings(&self, grid_m: f64) -> ps_search::MethodSettings {
+        ps_search::MethodSettings {
+            seed: self.seed,
+            grid_step_m: grid_m,
+            local_evaluations: self.local,
+        }
+    }
+
     fn budget(&self) -> usize {
         self.budget.unwrap_or(DEFAULT_BUDGET)
     }
@@ -186,40 +196,14 @@ impl From<ps_search::SearchError> for CliError {
     }
 }
 
-/// The optimiser of `method` over `space`: the one place that builds them (the direct search and
-/// the replay of an `--ask`/`--tell` state file).
-pub fn build_optimizer(
-    method: Method,
-    space: ps_search::SearchSpace,
-    seed: u64,
-    grid_m: f64,
-    local_evaluations: usize,
-) -> Result<Box<dyn ps_search::Optimizer>, CliError> {
-    Ok(match method {
-        Method::Refine => Box::new(ps_search::RefineSearch::new(
-            space,
-            ps_search::RefineSettings::new(grid_m),
-            local_evaluations,
-        )?),
-        Method::Random => Box::new(ps_search::RandomSearch::new(space, seed)),
-        Method::Bo => Box::new(ps_search::BayesOpt::new(
-            space,
-            seed,
-            ps_search::BayesSettings::default(),
-        )?),
-        Method::Sa => Box::new(ps_search::SimulatedAnnealing::new(
-            space,
-            seed,
-            ps_search::AnnealSettings::default(),
-        )),
-    })
-}
-
-/// Refuses a budget the method cannot take (bo: at most [`ps_search::bayes::BO_MAX_EVALUATIONS`]).
-pub fn check_budget_of_method(method: Method, budget: usize) -> Result<(), CliError> {
-    match method {
-        Method::Bo => Ok(ps_search::bayes::check_budget(budget)?),
-        _ => Ok(()),
+impl From<Method> for ps_search::Method {
+    fn from(m: Method) -> Self {
+        match m {
+            Method::Refine => ps_search::Method::Refine,
+            Method::Bo => ps_search::Method::Bo,
+            Method::Sa => ps_search::Method::Sa,
+            Method::Random => ps_search::Method::Random,
+        }
     }
 }
 
@@ -245,7 +229,7 @@ pub fn run(args: &SearchArgs, cancel: &std::sync::atomic::AtomicBool) -> CliResu
     let space = args.space(&evaluator.scene, speed_range)?;
     // A bad --out is refused before the search runs.
     let out = ps_search::output::open_output(&args.out)?;
-    let mut settings = ps_search::SearchSettings::new(&format!("{:?}", args.method).to_lowercase(), &space, &evaluator);
+    let mut settings = ps_search::SearchSettings::new(ps_search::Method::from(args.method).name(), &space, &evaluator);
     settings.seed = args.seed;
     let bar = progress_bar(args.quiet, args.budget.filter(|_| args.method != Method::Refine));
     let progress = |n: usize| bar.set_position(n as u64);
@@ -261,8 +245,9 @@ pub fn run(args: &SearchArgs, cancel: &std::sync::atomic::AtomicBool) -> CliResu
         }
         m => {
             let budget = args.budget();
-            check_budget_of_method(m, budget)?;
-            let mut optimizer = build_optimizer(m, space, args.seed, step, args.local)?;
+            let method = ps_search::Method::from(m);
+            method.check_budget(budget)?;
+            let mut optimizer = method.optimizer(space, &args.method_settings(step))?;
             settings.budget = Some(budget);
             let history = ps_search::minimise(optimizer.as_mut(), &evaluator, budget, &progress, cancel)?;
             (history, None)

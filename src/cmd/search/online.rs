@@ -1,9 +1,9 @@
 //! `search --ask STATE.json` / `search --tell STATE.json --energy E`: the search against a real
 //! robot, one candidate at a time, through [`ps_search::OnlineSearch`].
 
-use super::{build_optimizer, Method, SearchArgs};
+use super::SearchArgs;
 use crate::cmd::common::{CliError, CliResult};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use ps_search::{Asked, Evaluation, Measured, OnlineSearch, Point, SearchError, StateSettings};
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -48,12 +48,6 @@ impl OnlineArgs {
     }
 }
 
-/// The method's name as the command line spells it.
-fn method_name(m: Method) -> String {
-    m.to_possible_value()
-        .map_or_else(|| format!("{m:?}"), |v| v.get_name().to_owned())
-}
-
 /// The settings recorded in (and checked against) the state file.
 fn settings(
     args: &SearchArgs,
@@ -79,7 +73,7 @@ fn settings(
         ("speed".to_owned(), speed),
     ]);
     Ok(StateSettings {
-        method: method_name(args.method),
+        method: ps_search::Method::from(args.method).name().to_owned(),
         seed: args.seed,
         budget: args.budget(),
         space,
@@ -96,18 +90,12 @@ pub fn run(args: &SearchArgs) -> CliResult {
     // simulator, gives the energies, so mass data are not required.
     let scene = ps_scan::Scene::load(&scene_config)?;
     let settings = settings(args, &scene, speed_range)?;
-    super::check_budget_of_method(args.method, settings.budget)?;
+    ps_search::Method::from(args.method).check_budget(settings.budget)?;
     let grid_m = args.grid_m()?;
     let build = |s: &StateSettings| -> Result<Box<dyn ps_search::Optimizer>, SearchError> {
-        let method = Method::from_str(&s.method, false).map_err(|_| {
-            SearchError::settings(
-                "--method",
-                format!("unknown method '{}'", s.method),
-                "give refine, bo, sa or random",
-            )
-        })?;
-        build_optimizer(method, s.space, s.seed, grid_m, args.local)
-            .map_err(|e| SearchError::settings("--method", e.message, "choose a built method"))
+        let mut method_settings = args.method_settings(grid_m);
+        method_settings.seed = s.seed;
+        ps_search::Method::from_name(&s.method)?.optimizer(s.space, &method_settings)
     };
     let fixed_speed = fixed_speed_label(&settings);
     if let Some(path) = &o.ask {
