@@ -8,25 +8,31 @@
 //! halved along each axis, its new corners evaluated, and so on down to cells of one step, whose
 //! points are all corners: every grid point of a cell that was never pruned is evaluated.
 //!
-//! The lower bound of a cell comes from the energy's measured smoothness, with a safety factor
-//! ([`DEFAULT_SAFETY_FACTOR`]) on what was measured, and a cell is kept while its bound is below
-//! the incumbent less [`DEFAULT_RELATIVE_TOLERANCE`] (0.1 %):
-//! - all corners feasible: the least corner energy less `M sum(w_a^2) / 8`, the interpolation
-//!   error of a function whose second derivatives are at most `M`, the largest second difference
-//!   measured along the lattice through the cell's corners (or its ancestors');
-//! - some corners infeasible (the feasibility boundary): the least feasible corner energy less the
-//!   steepest slope between feasible corners times the farthest a point of the cell is from a
-//!   feasible corner;
-//! - no corner feasible: pruned when every corner is out of reach (capsule or quick check); kept
-//!   while the parent's bound could win when a corner was rejected during the motion (joint
-//!   limits, collision: the bundled robot's best sits at a joint-limit boundary).
+//! The lower bound of a cell comes from a local model of the energy: the quadratic of least
+//! squares (`QuadraticFit`, 10 coefficients) through the feasible points evaluated on the
+//! cell's own lattice (spacing the cell's width) from 2 widths before the cell to 2 after
+//! (6 x 6 x 6 lattice points; 3 or 4 widths when fewer than [`MIN_FIT_POINTS`] of those are
+//! feasible). The bound is the model's least value over the cell's grid points (or the least
+//! feasible corner, if lower) less [`DEFAULT_SAFETY_FACTOR`] times the model's largest residual
+//! at the points it was fitted to; a cell is kept while its bound is below the incumbent less
+//! [`DEFAULT_RELATIVE_TOLERANCE`] (0.1 %). The model extrapolates the energy's trend across a
+//! feasibility boundary from the feasible side, which is where the bundled robot's best sits
+//! (a joint limit). A cell refined with a model first drops the halves (at the last halving:
+//! the grid points) whose own model bound cannot win, before evaluating them. A cell without a
+//! model (own or an ancestor's) is always halved; a cell without a feasible corner is pruned
+//! when every corner is out of reach (capsule or quick check), and kept while the model's (else
+//! the parent's) bound could win when a corner was rejected during the motion (joint limits,
+//! collision).
 //!
-//! A cell that cannot measure its own slope or curvature (fewer than two feasible corners, no
-//! second difference) takes the steepest of its level.
-//!
-//! What it can miss: a feasible pocket smaller than a coarse cell whose corners are all out of
-//! reach, and a minimum where the energy inside a cell is steeper (or curves more) than the safety
-//! factor times what was measured around it. See README ("Search") for the 20 mm case.
+//! This is a measured bound, not a proof: the residual at the fitted points says how well a
+//! quadratic describes the energy around the cell, not how far it can be off between them.
+//! Checked against the exhaustive 20 mm scan with `refine_replay` (every region refine pruned,
+//! against the least energy the scan found in it): 99.9 % of the model-bounded regions needed a
+//! factor of at most 1.19, 5 of 6,519 more than 1.5 (the worst 2.27), and the least energy in
+//! any region whose bound was wrong is 5.5 % above the best. What it can miss: a minimum in a
+//! region where the energy departs from the local quadratic by more than 1.5 times the fit's
+//! worst residual, and a feasible pocket smaller than a cell whose corners are all out of reach.
+//! See README ("Search").
 //!
 //! The yaw and the speed are fixed for `refine` (one `--yaw`, one `--speed`); the lattice is over
 //! the work-object origin only. [`RefineSearch`] runs this lattice, then the local stage
@@ -44,9 +50,11 @@ use std::collections::{BTreeSet, HashMap};
 /// 20 mm, 120 mm at 60 mm). Few enough corners to start cheaply, fine enough that the reach
 /// boundary and the collision regions of the bundled robot are seen.
 pub const DEFAULT_COARSE_SPACING_M: f64 = 0.16;
-/// The measured slope is multiplied by this before bounding a cell: the energy may be steeper
-/// inside a cell than between its corners (the corners of a cell across a valley see little slope).
-pub const DEFAULT_SAFETY_FACTOR: f64 = 2.0;
+/// A model's largest residual is multiplied by this in a cell's bound: on the 20 mm case, 99.9 %
+/// of the model-bounded pruned regions needed at most 1.19, 5 of 6,519 more than 1.5 (the worst
+/// 2.27), none of them near the best (`refine_replay`; module doc). 2 would cost 1.7x the full
+/// simulations (7.9x fewer than the scan instead of 13.7x) for those 5 regions.
+pub const DEFAULT_SAFETY_FACTOR: f64 = 1.5;
 /// A cell is pruned when its lower bound cannot beat the incumbent by more than this fraction
 /// of the incumbent's energy: the acceptance (the exhaustive best, or one within 0.1 %).
 pub const DEFAULT_RELATIVE_TOLERANCE: f64 = 1e-3;
@@ -60,7 +68,7 @@ pub struct RefineSettings {
     pub grid_step_m: f64,
     /// Coarse cells are `2^coarse_levels` fine steps wide.
     pub coarse_levels: u32,
-    /// Multiplies the measured energy slope in a cell's lower bound.
+    /// Multiplies the local model's largest residual in a cell's lower bound.
     pub safety_factor: f64,
     /// Prune a cell unless its lower bound is below `incumbent * (1 - relative_tolerance)`.
     pub relative_tolerance: f64,
@@ -91,16 +99,37 @@ pub struct LevelReport {
     pub cell_steps: usize,
     /// Cells whose corners were evaluated at this level.
     pub cells: usize,
-    /// Cells halved (their lower bound could beat the incumbent).
+    /// Cells halved (their lower bound could beat the incumbent, or no model bounds them).
     pub refined: usize,
     /// Cells pruned by the lower bound.
     pub pruned_by_bound: usize,
     /// Cells pruned because no corner is feasible.
     pub pruned_infeasible: usize,
-    /// Cells with feasible and infeasible corners (bounded by the slope rule).
+    /// Cells with feasible and infeasible corners (at a feasibility boundary).
     pub boundary: usize,
     /// New grid points evaluated for this level's cells.
     pub points: usize,
+    /// Of which fully simulated (past the quick check).
+    pub full_simulations: usize,
+    /// Cells bounded by the local quadratic model (the others by the slope or curvature rule).
+    pub fitted: usize,
+    /// Cells halved because a model's bound (own or inherited) could beat the incumbent.
+    pub refined_by_model: usize,
+}
+
+/// A region refine did not evaluate, and why: the grid points of `lo..=hi` (fine indices per
+/// axis, x y z) were not all evaluated because their lower bound `bound_j` could not beat the
+/// incumbent less the tolerance. Kept so that a rule can be checked against an exhaustive scan
+/// (`cargo run --release -p ps-search --example refine_replay`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PrunedRegion {
+    pub lo: [usize; 3],
+    pub hi: [usize; 3],
+    /// The lower bound (J) that pruned it.
+    pub bound_j: f64,
+    /// The bound's margin (J): the safety factor times the model's largest residual, for a
+    /// region bounded by a model; `None` for the slope, curvature or infeasibility rules.
+    pub model_margin_j: Option<f64>,
 }
 
 /// What the lattice stage did.
@@ -114,33 +143,17 @@ pub struct GridReport {
     pub levels: Vec<LevelReport>,
 }
 
-/// What a cell's corners say (see [`GridRefine::measure`]).
-struct Measured {
-    /// Least energy of a feasible corner (J); `None`: no corner is feasible.
-    lowest_j: Option<f64>,
-    all_feasible: bool,
-    /// Some corner was rejected after the quick check.
-    rejected_in_motion: bool,
-    /// Steepest slope between two feasible corners (J/m).
-    slope_j_m: Option<f64>,
-    /// Largest second difference along an axis through a corner at the cell's width (J/m^2).
-    curvature_j_m2: Option<f64>,
-    /// The farthest a point of the cell is from a feasible corner (m).
-    reach_m: f64,
-}
-
-/// A box of the fine grid: inclusive fine-index ranges per axis, and the steepest slope (J/m)
-/// measured in its ancestors.
+/// A box of the fine grid: inclusive fine-index ranges per axis.
 #[derive(Clone, Copy, Debug)]
 struct Cell {
     lo: [usize; 3],
     hi: [usize; 3],
-    inherited_slope_j_m: f64,
-    /// The largest second difference (J/m^2) measured in its ancestors.
-    inherited_curvature_j_m2: f64,
-    /// The parent's least feasible corner energy less its bound's margin (J): what a cell
-    /// without a feasible corner of its own could hold at best; `-inf` at the coarse level.
+    /// The parent's bound (J): what a cell without a feasible corner or model of its own could
+    /// hold at best; `-inf` at the coarse level.
     inherited_bound_j: f64,
+    /// The energy model of the nearest ancestor that had one (see [`GridRefine::fit_around`]):
+    /// the bound of a cell without a model of its own.
+    model: Option<QuadraticFit>,
 }
 
 impl Cell {
@@ -161,7 +174,14 @@ impl Cell {
         (0..3).all(|a| self.hi[a] - self.lo[a] <= 1)
     }
 
-    fn halves(&self, slope: f64, curvature: f64, bound_j: f64) -> Vec<Cell> {
+    /// The grid points of the cell, x fastest.
+    fn points(&self) -> impl Iterator<Item = [usize; 3]> + '_ {
+        (self.lo[2]..=self.hi[2]).flat_map(move |z| {
+            (self.lo[1]..=self.hi[1]).flat_map(move |y| (self.lo[0]..=self.hi[0]).map(move |x| [x, y, z]))
+        })
+    }
+
+    fn halves(&self, bound_j: f64, model: Option<QuadraticFit>) -> Vec<Cell> {
         let split = |a: usize| -> Vec<(usize, usize)> {
             let (lo, hi) = (self.lo[a], self.hi[a]);
             if hi - lo >= 2 {
@@ -179,9 +199,8 @@ impl Cell {
                     v.push(Cell {
                         lo: [xl, yl, zl],
                         hi: [xh, yh, zh],
-                        inherited_slope_j_m: slope,
-                        inherited_curvature_j_m2: curvature,
                         inherited_bound_j: bound_j,
+                        model,
                     });
                 }
             }
@@ -215,6 +234,7 @@ pub struct GridRefine {
     next: usize,
     asked: Vec<[usize; 3]>,
     report: GridReport,
+    pruned: Vec<PrunedRegion>,
     done: bool,
 }
 
@@ -281,9 +301,8 @@ impl GridRefine {
                     cells.push(Cell {
                         lo: [xl, yl, zl],
                         hi: [xh, yh, zh],
-                        inherited_slope_j_m: 0.0,
-                        inherited_curvature_j_m2: 0.0,
                         inherited_bound_j: f64::NEG_INFINITY,
+                        model: None,
                     });
                 }
             }
@@ -303,6 +322,7 @@ impl GridRefine {
             pending: Vec::new(),
             next: 0,
             asked: Vec::new(),
+            pruned: Vec::new(),
             done: false,
         };
         refine.start_level(cells);
@@ -316,6 +336,11 @@ impl GridRefine {
 
     pub fn report(&self) -> &GridReport {
         &self.report
+    }
+
+    /// The regions pruned so far, in the order decided.
+    pub fn pruned(&self) -> &[PrunedRegion] {
+        &self.pruned
     }
 
     /// Evaluated grid points by energy (feasible only), lowest first, ties by fine index.
@@ -365,133 +390,142 @@ impl GridRefine {
         self.cells = cells;
     }
 
-    /// What the evaluated corners of `cell` (and their lattice neighbours) say.
-    fn measure(&self, cell: &Cell) -> Measured {
-        let step = self.settings.grid_step_m;
-        let corners = cell.corners();
-        let feasible: Vec<([f64; 3], f64)> = corners
-            .iter()
-            .filter_map(|c| {
-                self.values
-                    .get(c)
-                    .copied()
-                    .flatten()
-                    .map(|e| (c.map(|i| i as f64 * step), e))
-            })
-            .collect();
-        let mut slope: Option<f64> = None;
-        for (k, (a, ea)) in feasible.iter().enumerate() {
-            for (b, eb) in &feasible[k + 1..] {
-                let d = ((0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>()).sqrt();
-                if d > 0.0 {
-                    slope = Some(slope.unwrap_or(0.0).max((ea - eb).abs() / d));
-                }
-            }
+    /// The quadratic of least squares through the feasible points evaluated on the cell's own
+    /// lattice (spacing the cell's width along each axis) from one width before the cell to one
+    /// after (4 x 4 x 4 lattice points, the cell's corners included); `None` when fewer than
+    /// [`MIN_FIT_POINTS`] are feasible, the cell is flat along an axis, or the points do not
+    /// determine a quadratic.
+    fn fit_around(&self, cell: &Cell) -> Option<QuadraticFit> {
+        (FIT_REACH_WIDTHS..=FIT_REACH_MAX_WIDTHS).find_map(|reach| self.fit_reaching(cell, reach))
+    }
+
+    /// [`GridRefine::fit_around`] over the lattice reaching `reach` widths beyond the cell.
+    fn fit_reaching(&self, cell: &Cell, reach: usize) -> Option<QuadraticFit> {
+        let width: [usize; 3] = [0, 1, 2].map(|a| cell.hi[a] - cell.lo[a]);
+        if width.contains(&0) {
+            return None;
         }
-        let mut curvature: Option<f64> = None;
-        for c in &corners {
-            for a in 0..3 {
-                let w = cell.hi[a] - cell.lo[a];
-                if w > 0 {
-                    if let Some(d2) = self.second_difference(*c, a, w) {
-                        let w_m = w as f64 * step;
-                        curvature = Some(curvature.unwrap_or(0.0).max(d2.abs() / (w_m * w_m)));
+        let counts = self.grid.counts;
+        let along = |a: usize| -> Vec<usize> {
+            (0..=reach)
+                .rev()
+                .map(|k| cell.lo[a].checked_sub(k * width[a]))
+                .chain((0..=reach).map(|k| Some(cell.hi[a] + k * width[a])))
+                .flatten()
+                .filter(|&i| i < counts[a])
+                .collect()
+        };
+        let (xs, ys, zs) = (along(0), along(1), along(2));
+        let centre = [0, 1, 2].map(|a| (cell.lo[a] + cell.hi[a]) as f64 / 2.0);
+        let mut points = Vec::with_capacity(64);
+        for &z in &zs {
+            for &y in &ys {
+                for &x in &xs {
+                    if let Some(e) = self.values.get(&[x, y, z]).copied().flatten() {
+                        points.push(([x, y, z], e));
                     }
                 }
             }
         }
-        // The farthest point of the cell from its nearest feasible corner, looked for among the
-        // 27 points of the cell's 3 x 3 x 3 lattice (corners, edge and face midpoints, centre):
-        // exact when the feasible corners are all but one, a face or an edge; within a few per
-        // cent otherwise (the safety factor covers that).
-        let mut reach_m: f64 = 0.0;
-        if !feasible.is_empty() {
-            for k in 0..27 {
-                let t = [k % 3, (k / 3) % 3, k / 9];
-                let x: [f64; 3] = [0, 1, 2]
-                    .map(|a| (cell.lo[a] as f64 + (cell.hi[a] - cell.lo[a]) as f64 * t[a] as f64 / 2.0) * step);
-                let nearest = feasible
-                    .iter()
-                    .map(|(c, _)| ((0..3).map(|a| (x[a] - c[a]).powi(2)).sum::<f64>()).sqrt())
-                    .fold(f64::INFINITY, f64::min);
-                reach_m = reach_m.max(nearest);
-            }
-        }
-        Measured {
-            reach_m,
-            lowest_j: feasible.iter().map(|f| f.1).reduce(f64::min),
-            all_feasible: feasible.len() == corners.len(),
-            rejected_in_motion: corners.iter().any(|c| self.rejected_in_motion.contains(c)),
-            slope_j_m: slope,
-            curvature_j_m2: curvature,
-        }
-    }
-
-    /// `E(c - w e_a) - 2 E(c) + E(c + w e_a)` (J) where all three are evaluated and feasible.
-    fn second_difference(&self, c: [usize; 3], a: usize, w: usize) -> Option<f64> {
-        if c[a] < w {
-            return None;
-        }
-        let at = |i: usize| {
-            let mut p = c;
-            p[a] = i;
-            self.values.get(&p).copied().flatten()
-        };
-        Some(at(c[a] - w)? - 2.0 * at(c[a])? + at(c[a] + w)?)
+        QuadraticFit::new(&points, centre, width)
     }
 
     /// Decides every cell of the level (prune or halve) and starts the next level.
     fn decide_level(&mut self) {
         let incumbent = self.incumbent();
         let target_j = incumbent - self.settings.relative_tolerance * incumbent.abs();
-        let step = self.settings.grid_step_m;
         let mut level = self.report.levels.pop().unwrap_or_default();
         let cells: Vec<Cell> = std::mem::take(&mut self.cells)
             .into_iter()
             .filter(|c| !c.is_finest())
             .collect();
-        // First the measurements of every cell, and the steepest of the level: the estimate for
-        // a cell too close to the boundary to measure its own (fewer than two feasible corners,
-        // no second difference).
-        let measured: Vec<Measured> = cells.iter().map(|c| self.measure(c)).collect();
-        let level_slope = measured.iter().filter_map(|m| m.slope_j_m).fold(0.0, f64::max);
-        let level_curvature = measured.iter().filter_map(|m| m.curvature_j_m2).fold(0.0, f64::max);
         let mut children = Vec::new();
-        for (cell, m) in cells.iter().zip(&measured) {
-            let slope = m.slope_j_m.unwrap_or(level_slope.max(cell.inherited_slope_j_m));
-            let curvature = m
-                .curvature_j_m2
-                .unwrap_or(level_curvature.max(cell.inherited_curvature_j_m2));
-            let Some(lowest) = m.lowest_j else {
+        for cell in &cells {
+            let corners = cell.corners();
+            let lowest = corners
+                .iter()
+                .filter_map(|c| self.values.get(c).copied().flatten())
+                .reduce(f64::min);
+            let rejected_in_motion = corners.iter().any(|c| self.rejected_in_motion.contains(c));
+            if lowest.is_some() && corners.iter().any(|c| self.values.get(c).copied().flatten().is_none()) {
+                level.boundary += 1;
+            }
+            // The local quadratic model of the energy (its own, else its nearest ancestor's):
+            // the cell's bound is the model's least value over its grid points (or the least
+            // feasible corner, if lower) less the safety factor times the model's largest
+            // residual; see `fit_around`.
+            let own = self.fit_around(cell);
+            level.fitted += usize::from(own.is_some());
+            let model = own.or(cell.model);
+            let margin_j = model.map_or(0.0, |fit| self.settings.safety_factor * fit.max_residual_j);
+            let model_bound_j = model.map(|fit| fit.least_in(cell) - margin_j);
+            let Some(lowest) = lowest else {
                 // Out of reach at every corner: pruned. Rejected during the motion (joint
                 // limits, collision: a region the best may sit next to): looked into while the
-                // parent's bound could beat the incumbent.
-                if m.rejected_in_motion && cell.inherited_bound_j < target_j {
+                // model's (else the parent's) bound could beat the incumbent.
+                let bound_j = model_bound_j.unwrap_or(cell.inherited_bound_j);
+                if rejected_in_motion && bound_j < target_j {
                     level.refined += 1;
                     level.boundary += 1;
-                    children.extend(cell.halves(slope, curvature, cell.inherited_bound_j));
+                    children.extend(cell.halves(bound_j, model));
                 } else {
                     level.pruned_infeasible += 1;
+                    self.pruned.push(PrunedRegion {
+                        lo: cell.lo,
+                        hi: cell.hi,
+                        bound_j: if rejected_in_motion { bound_j } else { f64::INFINITY },
+                        model_margin_j: model.filter(|_| rejected_in_motion).map(|_| margin_j),
+                    });
                 }
                 continue;
             };
-            let widths_m = [0, 1, 2].map(|a| (cell.hi[a] - cell.lo[a]) as f64 * step);
-            let margin_j = if m.all_feasible {
-                // The multilinear interpolant of the corners takes its least value at a corner,
-                // and a function whose second derivatives are at most M departs from it by at
-                // most sum M w_a^2 / 8 inside the cell.
-                self.settings.safety_factor * curvature * widths_m.iter().map(|w| w * w).sum::<f64>() / 8.0
-            } else {
-                // At the feasibility boundary: a slope bound over the farthest a point of the
-                // cell is from a feasible corner.
-                level.boundary += 1;
-                self.settings.safety_factor * slope * m.reach_m
-            };
-            if lowest - margin_j < target_j {
+            let (Some(model_j), Some(fit)) = (model_bound_j, model) else {
+                // No model here nor in an ancestor (too few feasible points around): nothing
+                // bounds the cell, so it is halved.
                 level.refined += 1;
-                children.extend(cell.halves(slope, curvature, lowest - margin_j));
-            } else {
+                children.extend(cell.halves(f64::NEG_INFINITY, None));
+                continue;
+            };
+            let bound_j = lowest.min(model_j);
+            if bound_j >= target_j {
                 level.pruned_by_bound += 1;
+                self.pruned.push(PrunedRegion {
+                    lo: cell.lo,
+                    hi: cell.hi,
+                    bound_j,
+                    model_margin_j: Some(margin_j),
+                });
+                continue;
+            }
+            level.refined += 1;
+            level.refined_by_model += 1;
+            // The halves (or, at the last halving, the grid points) the model already puts out
+            // of reach of the target are pruned before they are evaluated.
+            let parts: Vec<Cell> = if (0..3).all(|a| cell.hi[a] - cell.lo[a] <= 2) {
+                cell.points()
+                    .filter(|i| !self.values.contains_key(i))
+                    .map(|i| Cell {
+                        lo: i,
+                        hi: i,
+                        inherited_bound_j: bound_j,
+                        model,
+                    })
+                    .collect()
+            } else {
+                cell.halves(bound_j, model)
+            };
+            for part in parts {
+                let part_bound_j = fit.least_in(&part) - margin_j;
+                if part_bound_j < target_j {
+                    children.push(part);
+                } else {
+                    self.pruned.push(PrunedRegion {
+                        lo: part.lo,
+                        hi: part.hi,
+                        bound_j: part_bound_j,
+                        model_margin_j: Some(margin_j),
+                    });
+                }
             }
         }
         self.report.levels.push(level);
@@ -524,14 +558,110 @@ impl Optimizer for GridRefine {
     fn tell(&mut self, told: &[(Point, Outcome)]) {
         for (i, (_, outcome)) in self.asked.iter().zip(told) {
             self.values.insert(*i, outcome.energy_j());
-            if let Outcome::Infeasible { stage, .. } = outcome {
-                if !matches!(stage.as_str(), "capsule" | "quick") {
-                    self.rejected_in_motion.insert(*i);
+            let past_quick_check = match outcome {
+                Outcome::Feasible { .. } => true,
+                Outcome::Infeasible { stage, .. } => !matches!(stage.as_str(), "capsule" | "quick"),
+            };
+            if past_quick_check {
+                if let Some(level) = self.report.levels.last_mut() {
+                    level.full_simulations += 1;
                 }
+            }
+            if !outcome.is_feasible() && past_quick_check {
+                self.rejected_in_motion.insert(*i);
             }
         }
         self.report.evaluated_points = self.values.len();
         self.asked.clear();
+    }
+}
+
+/// Fewest feasible lattice points for a local quadratic model (10 coefficients): enough that
+/// the largest residual says something about how well a quadratic describes the energy there.
+pub const MIN_FIT_POINTS: usize = 16;
+/// The lattice of a cell's model reaches this many cell widths beyond the cell on each side.
+const FIT_REACH_WIDTHS: usize = 2;
+const FIT_REACH_MAX_WIDTHS: usize = 4;
+/// A fit whose smallest singular value is below this fraction of its largest is not trusted
+/// (the points nearly lie on a surface that does not determine a quadratic).
+const FIT_CONDITION_MIN: f64 = 1e-6;
+
+/// The least error (a fraction of the energy) a model is taken to have: its residuals at its own
+/// points vanish where the energy is almost a quadratic there, its error between them need not
+/// (5 mJ at 500 J; the simulator's timing grid moves the energy by more).
+const MODEL_ERROR_FLOOR: f64 = 1e-5;
+
+/// `1, u, v, w, u^2, v^2, w^2, uv, uw, vw`.
+fn quadratic_terms(u: [f64; 3]) -> [f64; 10] {
+    [
+        1.0,
+        u[0],
+        u[1],
+        u[2],
+        u[0] * u[0],
+        u[1] * u[1],
+        u[2] * u[2],
+        u[0] * u[1],
+        u[0] * u[2],
+        u[1] * u[2],
+    ]
+}
+
+/// A quadratic energy model (J) in the coordinates of one cell: `u_a = (i_a - centre_a) /
+/// width_a` (fine indices).
+#[derive(Clone, Copy, Debug)]
+struct QuadraticFit {
+    coefficients: [f64; 10],
+    centre: [f64; 3],
+    width: [usize; 3],
+    /// Largest |model - energy| over the fitted points (J).
+    max_residual_j: f64,
+}
+
+impl QuadraticFit {
+    fn new(points: &[([usize; 3], f64)], centre: [f64; 3], width: [usize; 3]) -> Option<QuadraticFit> {
+        if points.len() < MIN_FIT_POINTS {
+            return None;
+        }
+        let unit = |i: [usize; 3]| [0, 1, 2].map(|a| (i[a] as f64 - centre[a]) / width[a] as f64);
+        let a = nalgebra::DMatrix::from_fn(points.len(), 10, |r, c| quadratic_terms(unit(points[r].0))[c]);
+        let b = nalgebra::DVector::from_iterator(points.len(), points.iter().map(|p| p.1));
+        let svd = a.clone().svd(true, true);
+        let largest = svd.singular_values.max();
+        // `is_gt` is false for NaN too: a fit of non-finite energies is not trusted either.
+        let well_conditioned = svd
+            .singular_values
+            .min()
+            .partial_cmp(&(FIT_CONDITION_MIN * largest))
+            .is_some_and(|o| o.is_gt());
+        if !well_conditioned {
+            return None;
+        }
+        let x = svd.solve(&b, 0.0).ok()?;
+        let floor_j = MODEL_ERROR_FLOOR * b.amax();
+        let max_residual_j = (a * &x - b).amax().max(floor_j);
+        let mut coefficients = [0.0; 10];
+        coefficients.copy_from_slice(x.as_slice());
+        max_residual_j.is_finite().then_some(QuadraticFit {
+            coefficients,
+            centre,
+            width,
+            max_residual_j,
+        })
+    }
+
+    fn at(&self, i: [usize; 3]) -> f64 {
+        let u = [0, 1, 2].map(|a| (i[a] as f64 - self.centre[a]) / self.width[a] as f64);
+        quadratic_terms(u)
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(t, c)| t * c)
+            .sum()
+    }
+
+    /// The model's least value over the grid points of `cell` (J).
+    fn least_in(&self, cell: &Cell) -> f64 {
+        cell.points().map(|i| self.at(i)).fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -688,6 +818,141 @@ mod tests {
         }
         let mut one = GridRefine::new(space(), settings).unwrap();
         assert_eq!(drive(&mut one, 1, &bowl), asked);
+    }
+
+    /// A smooth energy that is not a quadratic (a ripple of 0.5 J on a tilt and a bowl), whose
+    /// least feasible value lies on a curved feasibility boundary (`x >= b(y, z)`): the slope
+    /// of 40 J/m along x pushes the minimum onto it. Infeasible points within 0.05 m of the
+    /// boundary are rejected "in the motion" (stage `full`, as joint limits are), farther ones
+    /// by the quick check.
+    fn on_boundary(p: [f64; 3]) -> Result<f64, &'static str> {
+        let excess = p[0] - (0.05 + 0.8 * (p[1] - 0.12).powi(2) + 0.5 * (p[2] - 0.1).powi(2));
+        if excess < -0.05 {
+            return Err("quick");
+        }
+        if excess < 0.0 {
+            return Err("full");
+        }
+        Ok(100.0
+            + 40.0 * p[0]
+            + 60.0 * ((p[1] - 0.12).powi(2) + (p[2] - 0.08).powi(2))
+            + 0.5 * (9.0 * p[0]).sin() * (7.0 * p[1]).cos())
+    }
+
+    fn drive_staged(g: &mut GridRefine, max: usize, f: &dyn Fn([f64; 3]) -> Result<f64, &'static str>) -> Vec<Point> {
+        let mut all = Vec::new();
+        loop {
+            let pts = g.ask(max);
+            if pts.is_empty() {
+                return all;
+            }
+            let told: Vec<(Point, Outcome)> = pts
+                .iter()
+                .map(|p| {
+                    let o = match f(p.position_m) {
+                        Ok(energy_j) => Outcome::Feasible {
+                            energy_j,
+                            cycle_time_s: Some(1.0),
+                        },
+                        Err(stage) => Outcome::Infeasible {
+                            stage: stage.into(),
+                            code: "limit".into(),
+                            detail: String::new(),
+                        },
+                    };
+                    (*p, o)
+                })
+                .collect();
+            g.tell(&told);
+            all.extend(pts);
+        }
+    }
+
+    #[test]
+    fn finds_a_minimum_on_the_feasibility_boundary_and_every_pruned_bound_holds() {
+        let settings = RefineSettings::new(0.01);
+        let mut g = GridRefine::new(space(), settings).unwrap();
+        let asked = drive_staged(&mut g, 64, &on_boundary);
+        let grid = *g.grid();
+        let [nx, ny, _] = grid.counts;
+        let at = |i: [usize; 3]| {
+            let p = grid.point((i[0] + nx * (i[1] + ny * i[2])) as u64);
+            on_boundary([p.x, p.y, p.z]).ok()
+        };
+        let exhaustive = (0..grid.len())
+            .filter_map(|i| {
+                let p = grid.point(i);
+                on_boundary([p.x, p.y, p.z]).ok()
+            })
+            .fold(f64::INFINITY, f64::min);
+        // The minimum is on the boundary: a grid step further into the feasible side costs more.
+        let best = g.ranked()[0].0.position_m;
+        assert!(on_boundary([best[0] - 0.01, best[1], best[2]]).is_err(), "{best:?}");
+        assert_eq!(g.ranked()[0].1, exhaustive);
+        assert!(
+            (asked.len() as u64) * 4 < grid.len(),
+            "{} of {}",
+            asked.len(),
+            grid.len()
+        );
+        // No pruned region holds a feasible point below the bound that pruned it (the model's
+        // residual margin covers the ripple), and the model bounded most of them.
+        assert!(g.pruned().iter().filter(|r| r.model_margin_j.is_some()).count() * 2 > g.pruned().len());
+        for r in g.pruned() {
+            for z in r.lo[2]..=r.hi[2] {
+                for y in r.lo[1]..=r.hi[1] {
+                    for x in r.lo[0]..=r.hi[0] {
+                        if let Some(e) = at([x, y, z]) {
+                            assert!(e >= r.bound_j, "{r:?} holds {e} J at {:?}", [x, y, z]);
+                        }
+                    }
+                }
+            }
+        }
+        let mut one = GridRefine::new(space(), settings).unwrap();
+        assert_eq!(drive_staged(&mut one, 1, &on_boundary), asked);
+    }
+
+    #[test]
+    fn the_model_of_a_quadratic_is_exact_and_its_least_value_is_on_the_grid() {
+        let q = |i: [usize; 3]| {
+            let u = i.map(|v| v as f64);
+            3.0 + 0.5 * (u[0] - 4.3).powi(2) + 0.25 * (u[1] - 2.0).powi(2) + (u[2] - 5.0).powi(2) + 0.1 * u[0] * u[1]
+        };
+        let mut points = Vec::new();
+        for z in [2, 4, 6, 8] {
+            for y in [0, 2, 4, 6] {
+                for x in [2, 4, 6, 8] {
+                    points.push(([x, y, z], q([x, y, z])));
+                }
+            }
+        }
+        let fit = QuadraticFit::new(&points, [5.0, 3.0, 5.0], [2, 2, 2]).unwrap();
+        assert!(
+            fit.max_residual_j <= MODEL_ERROR_FLOOR * 100.0,
+            "{}",
+            fit.max_residual_j
+        );
+        let cell = Cell {
+            lo: [4, 2, 4],
+            hi: [6, 4, 6],
+            inherited_bound_j: f64::NEG_INFINITY,
+            model: None,
+        };
+        let mut least = f64::INFINITY;
+        for z in 4..=6 {
+            for y in 2..=4 {
+                for x in 4..=6 {
+                    assert!((fit.at([x, y, z]) - q([x, y, z])).abs() < 1e-9);
+                    least = least.min(q([x, y, z]));
+                }
+            }
+        }
+        assert!((fit.least_in(&cell) - least).abs() < 1e-9);
+        // Too few points, or points on one plane: no model.
+        assert!(QuadraticFit::new(&points[..MIN_FIT_POINTS - 1], [5.0, 3.0, 5.0], [2, 2, 2]).is_none());
+        let flat: Vec<([usize; 3], f64)> = points.iter().filter(|p| p.0[2] == 4).cloned().collect();
+        assert!(QuadraticFit::new(&flat, [5.0, 3.0, 5.0], [2, 2, 2]).is_none());
     }
 
     #[test]
