@@ -283,14 +283,15 @@ pub fn estimate_samples_per_cycle(path: &GeometricPath, options: &MotionOptions)
     time_s / options.dt
 }
 
-/// Default largest path step of the timing grid (m). 4 mm: on the bundled robot's 50 mm scan the
-/// energies are within 0.11 % of a 1 mm grid's (median 0.006 %; 2 mm: 0.042 %, median 0.004 %),
-/// the same top ten placements, for about a fifth less CPU than 2 mm (README, "Motion timing").
-pub const DEFAULT_PATH_STEP_M: f64 = 0.004;
+/// Default largest path step of the timing grid (m). 2 mm: a 4 mm grid takes about a fifth less
+/// CPU and keeps the scan's energies within 0.11 % of a 1 mm grid's (2 mm: 0.042 %), but on it the
+/// sampled joint accelerations of a joint move (MoveAbsJ) reach 110 % of a limit (`tests/rapid.rs`;
+/// at most 102 % on 2 mm) (README, "Motion timing").
+pub const DEFAULT_PATH_STEP_M: f64 = 0.002;
 
 /// Default configuration-jump threshold per metre of path (rad/m): a joint turning faster than this
-/// along the path between two grid nodes has jumped to another IK branch (0.25 rad per 2 mm step;
-/// a branch change is a jump of the order of π).
+/// along the path between two grid nodes has jumped to another IK branch (0.25 rad per 2 mm step,
+/// so that a coarser grid keeps the same placements; a branch change is a jump of the order of π).
 pub const DEFAULT_JOINT_STEP_PER_M_RAD: f64 = 125.0;
 
 /// Settings of motion timing.
@@ -335,7 +336,7 @@ impl MotionOptions {
             return bad("dt", self.dt, "the controller period in seconds, e.g. 0.004");
         }
         if !(self.path_step_m.is_finite() && self.path_step_m > 0.0) {
-            return bad("path_step_m", self.path_step_m, "a positive step in metres, e.g. 0.004");
+            return bad("path_step_m", self.path_step_m, "a positive step in metres, e.g. 0.002");
         }
         if !(self.tcp_acceleration_m_s2.is_finite() && self.tcp_acceleration_m_s2 > 0.0) {
             return bad(
@@ -1448,7 +1449,7 @@ impl<'a> MotionPlanner<'a> {
             ws.s.push(s);
             ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
             // Joint values between two IK-solved grid nodes: cubic Hermite in s from the nodes'
-            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 4 mm).
+            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 2 mm).
             let hs = s1 - s0;
             let u = if hs > 0.0 { (s - s0) / hs } else { 0.0 };
             let (u2, u3) = (u * u, u * u * u);
