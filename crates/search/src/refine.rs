@@ -756,34 +756,40 @@ mod tests {
         SearchSpace::new([-0.1, 0.0, 0.0], [0.5, 0.3, 0.2], [0.0, 0.0], None).unwrap()
     }
 
-    /// Drives the lattice with an analytic energy (`None` where infeasible).
-    fn drive(g: &mut GridRefine, max: usize, f: &dyn Fn([f64; 3]) -> Option<f64>) -> Vec<Point> {
+    /// Drives the lattice to its end with `outcome` of each asked position, `max` at a time.
+    fn drive_outcomes(g: &mut GridRefine, max: usize, outcome: &dyn Fn([f64; 3]) -> Outcome) -> Vec<Point> {
         let mut all = Vec::new();
         loop {
             let pts = g.ask(max);
             if pts.is_empty() {
                 return all;
             }
-            let told: Vec<(Point, Outcome)> = pts
-                .iter()
-                .map(|p| {
-                    let o = match f(p.position_m) {
-                        Some(energy_j) => Outcome::Feasible {
-                            energy_j,
-                            cycle_time_s: Some(1.0),
-                        },
-                        None => Outcome::Infeasible {
-                            stage: "quick".into(),
-                            code: "unreachable".into(),
-                            detail: String::new(),
-                        },
-                    };
-                    (*p, o)
-                })
-                .collect();
+            let told: Vec<(Point, Outcome)> = pts.iter().map(|p| (*p, outcome(p.position_m))).collect();
             g.tell(&told);
             all.extend(pts);
         }
+    }
+
+    fn feasible(energy_j: f64) -> Outcome {
+        Outcome::Feasible {
+            energy_j,
+            cycle_time_s: Some(1.0),
+        }
+    }
+
+    fn infeasible(stage: &str, code: &str) -> Outcome {
+        Outcome::Infeasible {
+            stage: stage.into(),
+            code: code.into(),
+            detail: String::new(),
+        }
+    }
+
+    /// Drives the lattice with an analytic energy (`None` where infeasible).
+    fn drive(g: &mut GridRefine, max: usize, f: &dyn Fn([f64; 3]) -> Option<f64>) -> Vec<Point> {
+        drive_outcomes(g, max, &|p| {
+            f(p).map_or_else(|| infeasible("quick", "unreachable"), feasible)
+        })
     }
 
     fn bowl(p: [f64; 3]) -> Option<f64> {
@@ -839,33 +845,11 @@ mod tests {
             + 0.5 * (9.0 * p[0]).sin() * (7.0 * p[1]).cos())
     }
 
+    /// [`drive`] with the stage of each infeasible position (`Err(stage)`).
     fn drive_staged(g: &mut GridRefine, max: usize, f: &dyn Fn([f64; 3]) -> Result<f64, &'static str>) -> Vec<Point> {
-        let mut all = Vec::new();
-        loop {
-            let pts = g.ask(max);
-            if pts.is_empty() {
-                return all;
-            }
-            let told: Vec<(Point, Outcome)> = pts
-                .iter()
-                .map(|p| {
-                    let o = match f(p.position_m) {
-                        Ok(energy_j) => Outcome::Feasible {
-                            energy_j,
-                            cycle_time_s: Some(1.0),
-                        },
-                        Err(stage) => Outcome::Infeasible {
-                            stage: stage.into(),
-                            code: "limit".into(),
-                            detail: String::new(),
-                        },
-                    };
-                    (*p, o)
-                })
-                .collect();
-            g.tell(&told);
-            all.extend(pts);
-        }
+        drive_outcomes(g, max, &|p| {
+            f(p).map_or_else(|stage| infeasible(stage, "limit"), feasible)
+        })
     }
 
     #[test]
