@@ -202,12 +202,30 @@ pub struct MotionArgs {
         allow_hyphen_values = true
     )]
     pub tcp_jerk: f64,
+    /// Largest step of the timing grid along the path (e.g. 4mm, 0.004m; bare numbers in metres):
+    /// IK, the limit curve and the speed passes run once per node; a finer grid is slower and
+    /// changes energies by about 0.1 % or less (README, "The timing grid's step")
+    /// [default: 4mm, ps_motion::DEFAULT_PATH_STEP_M; zone blends get finer nodes].
+    #[arg(long = "path-step", value_name = "LENGTH")]
+    pub path_step: Option<String>,
 }
 
 impl MotionArgs {
     /// The timing options (checked by the library with the other settings).
     pub fn options(&self) -> Result<ps_motion::MotionOptions, CliError> {
         let dt = crate::units::parse_duration_s(&self.dt).map_err(|e| CliError::usage(format!("--dt: {e}")))?;
+        let path_step_m = match &self.path_step {
+            None => ps_motion::DEFAULT_PATH_STEP_M,
+            Some(text) => match crate::units::parse_length_m(text, 1.0) {
+                Ok(step) if step > 0.0 => step,
+                Ok(_) => {
+                    return Err(CliError::usage(format!(
+                        "--path-step {text}: give a positive length, e.g. 4mm"
+                    )))
+                }
+                Err(e) => return Err(CliError::usage(format!("--path-step: {e}"))),
+            },
+        };
         Ok(ps_motion::MotionOptions {
             dt,
             policy: self.on_joint_speed,
@@ -215,7 +233,8 @@ impl MotionArgs {
             tcp_acceleration_m_s2: self.tcp_acc,
             tcp_jerk_m_s3: self.tcp_jerk,
             ..Default::default()
-        })
+        }
+        .with_path_step(path_step_m))
     }
 }
 

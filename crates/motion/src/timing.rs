@@ -283,15 +283,77 @@ pub fn estimate_samples_per_cycle(path: &GeometricPath, options: &MotionOptions)
     time_s / options.dt
 }
 
-/// Default largest path step of the timing grid (m). 2 mm: a 4 mm grid takes about a fifth less
-/// CPU and keeps the scan's energies within 0.11 % of a 1 mm grid's (2 mm: 0.042 %), but on it the
-/// sampled joint accelerations of a joint move (MoveAbsJ) reach 110 % of a limit (`tests/rapid.rs`;
-/// at most 102 % on 2 mm) (README, "Motion timing").
-pub const DEFAULT_PATH_STEP_M: f64 = 0.002;
+/// Timing-grid intervals per zone blend at least: within a blend the path curvature, and with it
+/// the joints' `q''(s)`, changes over the blend's own length `L`, so the error of the node-wise
+/// limits and of the Hermite samples between nodes (of order `h q'''`, `q''' ~ q'' / L`) is a
+/// fraction of about `h / L` of the curvature term. 16 intervals on the z20 corner of
+/// `tests/blend_grid.rs` (a 32 mm blend) keep the sampled accelerations within the limits where
+/// the 8 of a 4 mm step reached 111 %.
+const BLEND_INTERVALS: f64 = 16.0;
+
+/// Every zone blend of `path` as (first s, last s, largest node spacing) in path order: at most
+/// `path_step_m`, and at most the blend's length over [`BLEND_INTERVALS`].
+fn blend_spans(path: &GeometricPath, path_step_m: f64) -> Vec<(f64, f64, f64)> {
+    path.pieces
+        .iter()
+        .zip(&path.start_s)
+        .filter(|(p, _)| p.is_blend && p.length > 0.0)
+        .map(|(p, &s0)| (s0, s0 + p.length, path_step_m.min(p.length / BLEND_INTERVALS)))
+        .collect()
+}
+
+/// Appends the nodes `stretch_s` of one stretch to `grid_s` with the part of each interval that
+/// lies in a blend of `blends` split into equal parts no longer than that blend's spacing (its
+/// ends become nodes unless within half a spacing of one). `cursor` is the first blend not yet
+/// passed (stretches come in path order); `too_many` makes the error of a grid above
+/// [`MAX_TIMING_NODES`].
+fn refine_blends(
+    stretch_s: &[f64],
+    blends: &[(f64, f64, f64)],
+    cursor: &mut usize,
+    grid_s: &mut Vec<f64>,
+    too_many: impl Fn(usize) -> MotionError,
+) -> Result<(), MotionError> {
+    for (k, &s0) in stretch_s.iter().enumerate() {
+        grid_s.push(s0);
+        let Some(&s1) = stretch_s.get(k + 1) else {
+            break;
+        };
+        while *cursor < blends.len() && blends[*cursor].1 <= s0 {
+            *cursor += 1;
+        }
+        let mut last = s0;
+        for &(b0, b1, spacing) in blends[*cursor..].iter().take_while(|b| b.0 < s1) {
+            let (lo, hi) = (b0.max(s0), b1.min(s1));
+            let parts = ((hi - lo) / spacing).ceil().max(1.0);
+            if grid_s.len() as f64 + parts > MAX_TIMING_NODES as f64 {
+                return Err(too_many(grid_s.len() + parts as usize));
+            }
+            let parts = parts as usize;
+            for i in 0..=parts {
+                let s = lo + (hi - lo) * i as f64 / parts as f64;
+                if s - last > 0.5 * spacing && s1 - s > 0.5 * spacing {
+                    grid_s.push(s);
+                    last = s;
+                }
+            }
+        }
+    }
+    if grid_s.len() > MAX_TIMING_NODES {
+        return Err(too_many(grid_s.len()));
+    }
+    Ok(())
+}
+
+/// Default largest path step of the timing grid (m). 4 mm: on the bundled robot's 50 mm scan the
+/// energies are within 0.15 % of a 1 mm grid's, the same top ten placements, for about a fifth
+/// less CPU than 2 mm; zone blends get finer nodes ([`BLEND_INTERVALS`]) (README, "Motion timing").
+pub const DEFAULT_PATH_STEP_M: f64 = 0.004;
 
 /// Default configuration-jump threshold per metre of path (rad/m): a joint turning faster than this
-/// along the path between two grid nodes has jumped to another IK branch (0.25 rad per 2 mm step,
-/// so that a coarser grid keeps the same placements; a branch change is a jump of the order of π).
+/// along the path between two grid nodes has jumped to another IK branch (0.5 rad per 4 mm step,
+/// a rate so that any grid step keeps the same placements; a branch change is a jump of the order
+/// of π).
 pub const DEFAULT_JOINT_STEP_PER_M_RAD: f64 = 125.0;
 
 /// Settings of motion timing.
@@ -336,7 +398,7 @@ impl MotionOptions {
             return bad("dt", self.dt, "the controller period in seconds, e.g. 0.004");
         }
         if !(self.path_step_m.is_finite() && self.path_step_m > 0.0) {
-            return bad("path_step_m", self.path_step_m, "a positive step in metres, e.g. 0.002");
+            return bad("path_step_m", self.path_step_m, "a positive step in metres, e.g. 0.004");
         }
         if !(self.tcp_acceleration_m_s2.is_finite() && self.tcp_acceleration_m_s2 > 0.0) {
             return bad(
@@ -366,6 +428,16 @@ impl MotionOptions {
             return bad("max_samples_per_cycle", self.max_samples_per_cycle as f64, "at least 3");
         }
         Ok(())
+    }
+
+    /// These options on a timing grid of step `path_step_m` (m), with the configuration-jump
+    /// threshold scaled to keep its rate per metre of path ([`DEFAULT_JOINT_STEP_PER_M_RAD`] by
+    /// default), so that a finer or coarser grid sees the same jumps. Checked by [`Self::validate`].
+    pub fn with_path_step(mut self, path_step_m: f64) -> Self {
+        let rate_rad_per_m = self.max_joint_step_rad / self.path_step_m;
+        self.path_step_m = path_step_m;
+        self.max_joint_step_rad = rate_rad_per_m * path_step_m;
+        self
     }
 }
 
@@ -806,6 +878,9 @@ impl<'a> MotionPlanner<'a> {
         };
         let mut grid_s = Vec::new();
         let mut stretches = Vec::new();
+        let blends = blend_spans(path, options.path_step_m);
+        let mut blend_cursor = 0;
+        let mut stretch_s = Vec::new();
         let stops = &path.stops;
         let jerk = options.tcp_jerk_m_s3;
         for w in 0..stops.len() - 1 {
@@ -836,11 +911,15 @@ impl<'a> MotionPlanner<'a> {
             // Each stretch has its own first node, so a stop appears twice (end of one stretch,
             // start of the next) and each side keeps its own path derivatives.
             let first = grid_s.len();
-            grid_s.extend(near.iter().map(|d| a + d));
+            stretch_s.clear();
+            stretch_s.extend(near.iter().map(|d| a + d));
             for k in 1..steps {
-                grid_s.push(a + edge + (len - 2.0 * edge) * k as f64 / steps as f64);
+                stretch_s.push(a + edge + (len - 2.0 * edge) * k as f64 / steps as f64);
             }
-            grid_s.extend(near.iter().rev().map(|d| b - d));
+            stretch_s.extend(near.iter().rev().map(|d| b - d));
+            refine_blends(&stretch_s, &blends, &mut blend_cursor, &mut grid_s, |nodes| {
+                too_many_nodes(nodes as f64)
+            })?;
             stretches.push((first, grid_s.len() - 1));
         }
         let joint_nodes = crate::joint_move::joint_nodes(path, &grid_s, &stretches);
@@ -1449,7 +1528,7 @@ impl<'a> MotionPlanner<'a> {
             ws.s.push(s);
             ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
             // Joint values between two IK-solved grid nodes: cubic Hermite in s from the nodes'
-            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 2 mm).
+            // values and path derivatives (error ~ ds^4, far below the IK tolerance on 4 mm).
             let hs = s1 - s0;
             let u = if hs > 0.0 { (s - s0) / hs } else { 0.0 };
             let (u2, u3) = (u * u, u * u * u);
