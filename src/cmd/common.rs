@@ -163,6 +163,10 @@ pub fn load_payload_setup(robot: &RobotArgs, payload: &PayloadArgs) -> Result<Ro
     Ok(setup)
 }
 
+/// Finest `--path-step` (m): 0.1 mm, five times the 20 µm pose repeatability of the IRB 1600
+/// (ISO 9283 RP, data sheet), the floor of the scan grid too (`crates/scan/src/grid.rs`).
+const MIN_PATH_STEP_M: f64 = 1e-4;
+
 /// The path and how it is timed.
 #[derive(Args, Debug, Clone)]
 pub struct MotionArgs {
@@ -202,11 +206,11 @@ pub struct MotionArgs {
         allow_hyphen_values = true
     )]
     pub tcp_jerk: f64,
-    /// Largest step of the timing grid along the path (e.g. 4mm, 0.004m; bare numbers in metres):
-    /// IK, the limit curve and the speed passes run once per node; a finer grid is slower and
-    /// changes energies by about 0.1 % or less (README, "The timing grid's step")
-    /// [default: 4mm, ps_motion::DEFAULT_PATH_STEP_M; zone blends get finer nodes].
-    #[arg(long = "path-step", value_name = "LENGTH")]
+    /// Largest step of the timing grid along the path, 0.1mm to 4mm (e.g. 1mm, 0.001m; bare
+    /// numbers in metres): IK, the limit curve and the speed passes run once per node, finer next
+    /// to stops and in zone blends. A finer grid is slower and moves energies by about 0.1 % or
+    /// less (README, "The timing grid's step") [default: 4mm].
+    #[arg(long = "path-step", value_name = "LENGTH", allow_hyphen_values = true)]
     pub path_step: Option<String>,
 }
 
@@ -217,10 +221,10 @@ impl MotionArgs {
         let path_step_m = match &self.path_step {
             None => ps_motion::DEFAULT_PATH_STEP_M,
             Some(text) => match crate::units::parse_length_m(text, 1.0) {
-                Ok(step) if step > 0.0 => step,
+                Ok(step) if (MIN_PATH_STEP_M..=ps_motion::DEFAULT_PATH_STEP_M).contains(&step) => step,
                 Ok(_) => {
                     return Err(CliError::usage(format!(
-                        "--path-step {text}: give a positive length, e.g. 4mm"
+                        "--path-step {text}: give a step from 0.1mm (finer is below the robot's precision) to 4mm (coarser grids are not verified to keep the joint limits), e.g. 1mm"
                     )))
                 }
                 Err(e) => return Err(CliError::usage(format!("--path-step: {e}"))),

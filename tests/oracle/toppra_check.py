@@ -43,10 +43,12 @@ MARGIN = 0.98
 TCP_ACC_CAP = 30.0
 # Sides of the ISO cube rectangle (m): the stops of the path, in order.
 SIDES = [0.4, 0.4 * math.sqrt(2.0), 0.4, 0.4 * math.sqrt(2.0)]
-# Our time may fall below toppra's by discretisation (both grids 2 mm, different schemes; measured
-# at most 0.11 %): 0.3 %.
+# Our time may fall below toppra's by discretisation (ours 4 mm, toppra 2 mm, different schemes;
+# measured at most 0.05 %; 0.11 % when ours was 2 mm too): 0.3 %.
 TOL_BELOW = 0.003
-# Without jerk, within 1 % above toppra's optimum (measured at most 0.00 %).
+# Without jerk, within 1 % above toppra's optimum (measured at most 0.62 %, at -0.3,0.7,0.1 v1000,
+# 0.00 % when ours was 2 mm: there our forward-backward pass loses time in proportion to the step,
+# 2.9137 / 2.9276 / 2.9474 / 2.9717 s on 1 / 2 / 4 / 8 mm, toppra 2.9292 s).
 TOL_ABOVE = 0.01
 # The default path jerk limit (m/s³).
 JERK = 50.0

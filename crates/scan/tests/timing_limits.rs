@@ -158,7 +158,7 @@ fn reach(drives: Option<&Path>, speed: Speed, jerk: f64, at: [f64; 3]) -> Reache
 }
 
 /// Numerical tolerance of the sampled path jerk over the limit: the profile has piecewise-constant
-/// acceleration between timing nodes (2 mm apart), and the third derivative of the 4 ms samples
+/// acceleration between timing nodes (4 mm apart), and the third derivative of the 4 ms samples
 /// by central differences sees each node's step of acceleration spread over two samples.
 const JERK_SAMPLE_TOLERANCE: f64 = 0.10;
 
