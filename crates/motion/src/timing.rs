@@ -435,6 +435,12 @@ impl MotionOptions {
     /// default), so that a finer or coarser grid sees the same jumps. Checked by [`Self::validate`].
     pub fn with_path_step(mut self, path_step_m: f64) -> Self {
         let rate_rad_per_m = self.max_joint_step_rad / self.path_step_m;
+        // Options whose step or threshold is out of range keep the default rate.
+        let rate_rad_per_m = if rate_rad_per_m.is_finite() && rate_rad_per_m > 0.0 {
+            rate_rad_per_m
+        } else {
+            DEFAULT_JOINT_STEP_PER_M_RAD
+        };
         self.path_step_m = path_step_m;
         self.max_joint_step_rad = rate_rad_per_m * path_step_m;
         self

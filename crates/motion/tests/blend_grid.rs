@@ -123,3 +123,29 @@ fn small_and_large_blends_keep_the_limits_and_the_path() {
         }
     }
 }
+
+#[test]
+fn another_path_step_keeps_the_configuration_jump_rate() {
+    let coarse = MotionOptions::default();
+    assert_eq!(
+        coarse.max_joint_step_rad,
+        DEFAULT_JOINT_STEP_PER_M_RAD * DEFAULT_PATH_STEP_M
+    );
+    let fine = coarse.clone().with_path_step(0.001);
+    assert_eq!(fine.path_step_m, 0.001);
+    assert!((fine.max_joint_step_rad - DEFAULT_JOINT_STEP_PER_M_RAD * 0.001).abs() < 1e-15);
+    // A custom threshold keeps its own rate; a broken one falls back to the default rate.
+    let custom = MotionOptions {
+        max_joint_step_rad: 0.1,
+        ..coarse.clone()
+    }
+    .with_path_step(0.002);
+    assert!((custom.max_joint_step_rad - 0.05).abs() < 1e-15);
+    let broken = MotionOptions {
+        path_step_m: 0.0,
+        ..coarse
+    }
+    .with_path_step(0.002);
+    assert!((broken.max_joint_step_rad - DEFAULT_JOINT_STEP_PER_M_RAD * 0.002).abs() < 1e-15);
+    assert!(broken.validate().is_ok());
+}
