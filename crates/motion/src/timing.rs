@@ -201,6 +201,55 @@ fn narrow(bounds: &mut (f64, f64), a: f64, b: f64, limit: f64) -> bool {
     true
 }
 
+/// `bounds` narrowed by every joint's acceleration limit, `|q'_i s̈ + q''_i x| <= margin ·
+/// acceleration_i` ([`narrow`] per axis, in axis order); `None` when no s̈ satisfies them all.
+/// The same bits as the loop of [`narrow`]s, written without its early exit and branches so the
+/// axes' divisions overlap (this runs a few times per timing node).
+#[inline]
+fn joint_accel_bounds(
+    bounds: (f64, f64),
+    dq: &[f64],
+    ddq: &[f64],
+    x: f64,
+    acceleration: &[f64],
+    margin: f64,
+) -> Option<(f64, f64)> {
+    // Six axes (the arms this is for) as arrays of known length, which LLVM unrolls.
+    if let (Ok(dq), Ok(ddq), Ok(acceleration)) = (
+        <&[f64; 6]>::try_from(dq),
+        <&[f64; 6]>::try_from(ddq),
+        <&[f64; 6]>::try_from(acceleration),
+    ) {
+        return axes_accel_bounds(bounds, dq, ddq, x, acceleration, margin);
+    }
+    axes_accel_bounds(bounds, dq, ddq, x, acceleration, margin)
+}
+
+/// [`joint_accel_bounds`] over slices or arrays of axes.
+#[inline(always)]
+fn axes_accel_bounds<S: AsRef<[f64]> + ?Sized>(
+    bounds: (f64, f64),
+    dq: &S,
+    ddq: &S,
+    x: f64,
+    acceleration: &S,
+    margin: f64,
+) -> Option<(f64, f64)> {
+    let (dq, ddq, acceleration) = (dq.as_ref(), ddq.as_ref(), acceleration.as_ref());
+    let (mut lo, mut hi) = bounds;
+    let mut empty = false;
+    for ((&a, &dd), &acc) in dq.iter().zip(ddq).zip(acceleration) {
+        let (b, limit) = (dd * x, acc * margin);
+        let (p, q) = ((-limit - b) / a, (limit - b) / a);
+        let (l, u) = if a > 0.0 { (p, q) } else { (q, p) };
+        let tiny = a.abs() < 1e-12;
+        empty |= limit <= 0.0 || (tiny && b.abs() > limit);
+        lo = if tiny { lo } else { lo.max(l) };
+        hi = if tiny { hi } else { hi.min(u) };
+    }
+    (!empty).then_some((lo, hi))
+}
+
 /// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
 const RAMP_NODE_TIME: f64 = 0.004;
 
@@ -1102,14 +1151,18 @@ impl<'a> MotionPlanner<'a> {
     fn accel_bounds(&self, ws: &MotionWorkspace, j: usize, x: f64) -> (f64, f64) {
         let dof = ws.dof;
         let margin = self.options.limit_margin;
-        let mut bounds = (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2);
-        for i in 0..dof {
-            let a = ws.grid_dq[j * dof + i];
-            let b = ws.grid_ddq[j * dof + i] * x;
-            if !narrow(&mut bounds, a, b, self.limits.acceleration[i] * margin) {
-                return (1.0, -1.0);
-            }
-        }
+        let r = j * dof..(j + 1) * dof;
+        let Some(bounds) = joint_accel_bounds(
+            (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2),
+            &ws.grid_dq[r.clone()],
+            &ws.grid_ddq[r],
+            x,
+            &self.limits.acceleration,
+            margin,
+        ) else {
+            return (1.0, -1.0);
+        };
+        let mut bounds = bounds;
         if let Some(tl) = self.torque {
             let speed = x.sqrt();
             for i in 0..dof {
@@ -1488,5 +1541,69 @@ impl<'a> MotionPlanner<'a> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The loop of [`narrow`]s that [`joint_accel_bounds`] replaces, early exit and all.
+    fn narrow_loop(
+        mut bounds: (f64, f64),
+        dq: &[f64],
+        ddq: &[f64],
+        x: f64,
+        acceleration: &[f64],
+        margin: f64,
+    ) -> Option<(f64, f64)> {
+        for i in 0..dq.len() {
+            if !narrow(&mut bounds, dq[i], ddq[i] * x, acceleration[i] * margin) {
+                return None;
+            }
+        }
+        Some(bounds)
+    }
+
+    #[test]
+    fn joint_accel_bounds_gives_the_bits_of_the_narrow_loop() {
+        // A small deterministic generator (xorshift), so the cases are the same every run.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut kinds = [0usize; 3];
+        for case in 0..200_000 {
+            let dof = 1 + case % 7;
+            let mut pick = |scale: f64| -> f64 {
+                match (next() * 10.0) as usize {
+                    // Exact zeros, values around the 1e-12 threshold and negative zero.
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => (next() - 0.5) * 4e-12,
+                    _ => (next() - 0.5) * scale,
+                }
+            };
+            let dq: Vec<f64> = (0..dof).map(|_| pick(20.0)).collect();
+            let ddq: Vec<f64> = (0..dof).map(|_| pick(400.0)).collect();
+            let acc: Vec<f64> = (0..dof).map(|_| if next() < 0.02 { 0.0 } else { next() * 30.0 }).collect();
+            let x = if next() < 0.05 { 0.0 } else { next() * 4.0 };
+            let tcp = 30.0 * next();
+            let bounds = (-tcp, tcp);
+            let want = narrow_loop(bounds, &dq, &ddq, x, &acc, 0.98);
+            let got = joint_accel_bounds(bounds, &dq, &ddq, x, &acc, 0.98);
+            let bits = |b: Option<(f64, f64)>| b.map(|(l, h)| (l.to_bits(), h.to_bits()));
+            assert_eq!(bits(got), bits(want), "case {case}: dq {dq:?} ddq {ddq:?} acc {acc:?} x {x}");
+            kinds[match want {
+                None => 0,
+                Some((l, h)) if l > h => 1,
+                Some(_) => 2,
+            }] += 1;
+        }
+        // Each outcome occurs often: no limit met, an empty interval, a feasible one.
+        assert!(kinds.iter().all(|&k| k > 1_000), "{kinds:?}");
     }
 }
