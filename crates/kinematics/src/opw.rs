@@ -128,6 +128,10 @@ pub struct OpwSolver {
     /// atan2(a2, c3) and sqrt(a2² + c3²)
     phi3: f64,
     k: f64,
+    /// sin and cos of `phi3`: the sine and cosine of t3 come from those of the elbow angle by
+    /// angle subtraction, not from a `sin_cos` of t2 + t3.
+    sin_phi3: f64,
+    cos_phi3: f64,
 }
 
 /// Tolerance on the derived geometry (m or unit-vector components).
@@ -269,7 +273,10 @@ impl OpwSolver {
             opw_flange_in_tip: Pose::IDENTITY,
             phi3: a2.atan2(c3),
             k: a2.hypot(c3),
+            sin_phi3: 0.0,
+            cos_phi3: 1.0,
         };
+        (solver.sin_phi3, solver.cos_phi3) = solver.phi3.sin_cos();
         let flange0 = solver.fk_opw(&solver.theta_of(&[0.0; 6]));
         solver.tip_in_opw_flange = flange0.inverse().compose(&solver.base_in_opw_base.compose(&tip0));
         solver.opw_flange_in_tip = solver.tip_in_opw_flange.inverse();
@@ -346,14 +353,13 @@ impl OpwSolver {
     pub fn solve_all(&self, tip_in_base: &Pose, seed: &[f64; 6], out: &mut IkSolutions) {
         out.len = 0;
         let target = self.opw_target(tip_in_base);
-        let seed_t = self.theta_of(seed);
         for shoulder in [Shoulder::Front, Shoulder::Back] {
             for elbow in [Elbow::Up, Elbow::Down] {
-                let Some(arm) = self.arm_angles(&target, shoulder, elbow, &seed_t) else {
+                let Some(arm) = self.arm_angles(&target, shoulder, elbow, seed) else {
                     continue;
                 };
                 for wrist in [Wrist::NoFlip, Wrist::Flip] {
-                    let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, wrist, &seed_t);
+                    let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, wrist, seed);
                     if wrist_singular && wrist == Wrist::Flip {
                         continue; // same joint vector as the no-flip solution
                     }
@@ -427,11 +433,10 @@ impl OpwSolver {
         tracking: bool,
     ) -> Result<IkSolution, IkFailure> {
         let target = opw_flange_in_opw_base;
-        let seed_t = self.theta_of(seed);
         let arm = self
-            .arm_angles(target, config.shoulder, config.elbow, &seed_t)
+            .arm_angles(target, config.shoulder, config.elbow, seed)
             .ok_or(IkFailure::Unreachable)?;
-        let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, &seed_t);
+        let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, seed);
         let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
         let q = if tracking {
             self.to_joints_tracking(&t, seed)?
@@ -456,8 +461,18 @@ impl OpwSolver {
             .compose(&self.opw_flange_in_tip)
     }
 
+    /// OPW angle `i` of URDF joint values (one axis of [`Self::theta_of`], same bits).
     #[inline]
-    fn arm_angles(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed_t: &[f64; 6]) -> Option<ArmAngles> {
+    fn theta_axis(&self, q: &[f64; 6], i: usize) -> f64 {
+        self.sign[i] * q[i] + self.offset[i]
+    }
+
+    /// t1, t2, t3 of one shoulder and elbow branch, with the sines and cosines of t1 and t2 + t3
+    /// that the wrist needs. One inverse trigonometric call per angle (atan2 for t1 and t2, acos
+    /// for t3; none for the shoulder offset's angle when b = 0); the sines and cosines come from
+    /// the same geometry by angle addition, so no `sin_cos` of the angles just computed.
+    #[inline]
+    fn arm_angles(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed: &[f64; 6]) -> Option<ArmAngles> {
         let p = &self.params;
         let ez = target.rotation.column(2);
         let c = target.translation - ez * p.c4;
@@ -468,26 +483,50 @@ impl OpwSolver {
         let shoulder_singular = rho2 - p.b * p.b < 1e-18;
         let r = (rho2 - p.b * p.b).max(0.0).sqrt();
         let nx1 = r - p.a1;
-        let psi = if rho2 < 1e-24 {
-            // Wrist centre on axis 1: any t1 works; keep the seed's.
-            seed_t[0] + p.b.atan2(r)
+        // Axis 1 turns by psi = atan2(c.y, c.x) less the angle beta = atan2(b, r) of the offset b
+        // (front), or by psi + beta - pi (back). beta is b itself when b = 0 (atan2(±0, x >= +0),
+        // and nx1 + a1 >= +0 as r >= 0): the usual arm skips the call.
+        let r_beta = nx1 + p.a1;
+        let (beta, sin_beta, cos_beta) = if p.b == 0.0 {
+            (p.b, 0.0, 1.0)
         } else {
-            c.y.atan2(c.x)
+            let h = p.b.hypot(r_beta);
+            (p.b.atan2(r_beta), p.b / h, r_beta / h)
+        };
+        let on_axis = rho2 < 1e-24;
+        let (psi, sin_psi, cos_psi) = if on_axis {
+            // Wrist centre on axis 1: any t1 works; keep the seed's.
+            (self.theta_axis(seed, 0) + p.b.atan2(r), 0.0, 1.0)
+        } else {
+            let inv_rho = 1.0 / rho2.sqrt();
+            (c.y.atan2(c.x), c.y * inv_rho, c.x * inv_rho)
         };
         let tmp3 = c.z - p.c1;
         let k2 = self.k * self.k;
         let c2 = p.c2;
-        // The angle of the shoulder offset b seen from axis 1: atan2(±0, x >= +0) is b itself
-        // (nx1 + a1 >= +0 as r >= 0), so the usual arm (b = 0) skips the call, same bits.
-        let beta = if p.b == 0.0 { p.b } else { p.b.atan2(nx1 + p.a1) };
-        // (t1, s², angle of the wrist centre seen from axis 2)
-        let (t1, s2, gamma) = match shoulder {
-            Shoulder::Front => (psi - beta, nx1 * nx1 + tmp3 * tmp3, nx1.atan2(tmp3)),
+        // t1 with its sine and cosine, s² and the wrist centre seen from axis 2 as the point
+        // (gamma_y, tmp3) at the angle gamma = atan2(gamma_y, tmp3).
+        let (t1, s1, c1, s2, gamma_y) = match shoulder {
+            Shoulder::Front => (
+                psi - beta,
+                sin_psi * cos_beta - cos_psi * sin_beta,
+                cos_psi * cos_beta + sin_psi * sin_beta,
+                nx1 * nx1 + tmp3 * tmp3,
+                nx1,
+            ),
             Shoulder::Back => {
                 let n2 = nx1 + 2.0 * p.a1;
-                (psi + beta - PI, n2 * n2 + tmp3 * tmp3, -n2.atan2(tmp3))
+                // sin and cos of (psi + beta) - pi
+                (
+                    psi + beta - PI,
+                    -(sin_psi * cos_beta + cos_psi * sin_beta),
+                    -(cos_psi * cos_beta - sin_psi * sin_beta),
+                    n2 * n2 + tmp3 * tmp3,
+                    -n2,
+                )
             }
         };
+        let (s1, c1) = if on_axis { t1.sin_cos() } else { (s1, c1) };
         let s = s2.sqrt();
         if s < 1e-12 {
             return None;
@@ -498,49 +537,83 @@ impl OpwSolver {
             return None;
         }
         let elbow_singular = cos_b.abs() > 1.0 - ELBOW_SINGULAR;
-        let a = cos_a.clamp(-1.0, 1.0).acos();
-        let bb = cos_b.clamp(-1.0, 1.0).acos();
+        let cos_a = cos_a.clamp(-1.0, 1.0);
+        let cos_b = cos_b.clamp(-1.0, 1.0);
+        // Both angles are in [0, pi], so their sines are >= 0; (1 - c)(1 + c) keeps the digits
+        // near c = ±1 that 1 - c² loses.
+        let sin_a = ((1.0 - cos_a) * (1.0 + cos_a)).sqrt();
+        let sin_bb = ((1.0 - cos_b) * (1.0 + cos_b)).sqrt();
+        let bb = cos_b.acos();
         // Positive bend (t3 + phi3 > 0) is elbow-up in front and elbow-down behind.
         let bend_positive = matches!(
             (shoulder, elbow),
             (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down)
         );
-        let (t2, t3) = if bend_positive {
-            (gamma - a, bb - self.phi3)
+        // t2 = gamma -+ a as one atan2 of the point (gamma_y, tmp3) rotated by -+a (its length
+        // is s), t3 = +-bb - phi3.
+        let (y2, x2, t3, sin_bend) = if bend_positive {
+            (
+                gamma_y * cos_a - tmp3 * sin_a,
+                tmp3 * cos_a + gamma_y * sin_a,
+                bb - self.phi3,
+                sin_bb,
+            )
         } else {
-            (gamma + a, -bb - self.phi3)
+            (
+                gamma_y * cos_a + tmp3 * sin_a,
+                tmp3 * cos_a - gamma_y * sin_a,
+                -bb - self.phi3,
+                -sin_bb,
+            )
         };
+        let t2 = y2.atan2(x2);
+        let inv_s = 1.0 / s;
+        let (sin_t2, cos_t2) = (y2 * inv_s, x2 * inv_s);
+        let sin_t3 = sin_bend * self.cos_phi3 - cos_b * self.sin_phi3;
+        let cos_t3 = cos_b * self.cos_phi3 + sin_bend * self.sin_phi3;
         Some(ArmAngles {
             t1,
             t2,
             t3,
+            s1,
+            c1,
+            s23: sin_t2 * cos_t3 + cos_t2 * sin_t3,
+            c23: cos_t2 * cos_t3 - sin_t2 * sin_t3,
             shoulder_singular,
             elbow_singular,
         })
     }
 
+    /// t4, t5, t6 of one wrist branch for the target rotation `r` (OPW flange in OPW base), from
+    /// the entries of `W = Ry(-t23) Rz(-t1) r` that each needs; true when the wrist is singular.
     #[inline]
-    fn wrist_angles(&self, r: &Matrix3<f64>, arm: &ArmAngles, wrist: Wrist, seed_t: &[f64; 6]) -> ([f64; 3], bool) {
-        let (s1, c1) = arm.t1.sin_cos();
-        let (s23, c23) = (arm.t2 + arm.t3).sin_cos();
-        let m = r[(0, 2)] * s23 * c1 + r[(1, 2)] * s23 * s1 + r[(2, 2)] * c23;
-        let sin5 = (1.0 - m * m).max(0.0).sqrt();
+    fn wrist_angles(&self, r: &Matrix3<f64>, arm: &ArmAngles, wrist: Wrist, seed: &[f64; 6]) -> ([f64; 3], bool) {
+        let (s1, c1, s23, c23) = (arm.s1, arm.c1, arm.s23, arm.c23);
+        // Column 2 of Rz(-t1) r, x and y.
+        let u = r[(0, 2)] * c1 + r[(1, 2)] * s1;
+        let v = r[(1, 2)] * c1 - r[(0, 2)] * s1;
+        // Column 2 of W is (sin t5 cos t4, sin t5 sin t4, cos t5).
+        let (w02, w12, m) = (u * c23 - r[(2, 2)] * s23, v, u * s23 + r[(2, 2)] * c23);
+        // |sin t5| from the column's other two entries, not sqrt(1 - m²): accurate near the
+        // singularity, where one rounding of m alone moves sqrt(1 - m²) by 1.5e-8.
+        let sin5 = (w02 * w02 + w12 * w12).sqrt();
         if sin5 < WRIST_SINGULAR {
-            // W = Ry(-t23) Rz(-t1) R: only t4 + t6 (m = 1) or t4 - t6 (m = -1) is defined.
-            let w = rot_y(-(arm.t2 + arm.t3)) * rot_z(-arm.t1) * r;
-            let t4 = seed_t[3];
+            // Only t4 + t6 (m = 1) or t4 - t6 (m = -1) is defined.
+            let w00 = c23 * (r[(0, 0)] * c1 + r[(1, 0)] * s1) - s23 * r[(2, 0)];
+            let w10 = r[(1, 0)] * c1 - r[(0, 0)] * s1;
+            let t4 = self.theta_axis(seed, 3);
             return if m > 0.0 {
-                let sum = w[(1, 0)].atan2(w[(0, 0)]);
+                let sum = w10.atan2(w00);
                 ([t4, 0.0, sum - t4], true)
             } else {
-                let diff = (-w[(1, 0)]).atan2(-w[(0, 0)]);
+                let diff = (-w10).atan2(-w00);
                 ([t4, PI, t4 - diff], true)
             };
         }
         let t5 = sin5.atan2(m);
-        let t4 = (r[(1, 2)] * c1 - r[(0, 2)] * s1).atan2(r[(0, 2)] * c23 * c1 + r[(1, 2)] * c23 * s1 - r[(2, 2)] * s23);
-        let t6 = (r[(0, 1)] * s23 * c1 + r[(1, 1)] * s23 * s1 + r[(2, 1)] * c23)
-            .atan2(-r[(0, 0)] * s23 * c1 - r[(1, 0)] * s23 * s1 - r[(2, 0)] * c23);
+        let t4 = w12.atan2(w02);
+        let t6 = ((r[(0, 1)] * c1 + r[(1, 1)] * s1) * s23 + r[(2, 1)] * c23)
+            .atan2(-((r[(0, 0)] * c1 + r[(1, 0)] * s1) * s23 + r[(2, 0)] * c23));
         match wrist {
             Wrist::NoFlip => ([t4, t5, t6], false),
             Wrist::Flip => ([t4 + PI, -t5, t6 - PI], false),
@@ -580,6 +653,11 @@ struct ArmAngles {
     t1: f64,
     t2: f64,
     t3: f64,
+    /// sin and cos of t1 and of t2 + t3
+    s1: f64,
+    c1: f64,
+    s23: f64,
+    c23: f64,
     shoulder_singular: bool,
     elbow_singular: bool,
 }

@@ -28,7 +28,7 @@ use crate::geometry::GeometricPath;
 use crate::MotionError;
 use nalgebra::{Matrix3, Vector3};
 use ps_dynamics::central_differences;
-use ps_kinematics::{ArmIk, Config, IkFailure};
+use ps_kinematics::{ArmIk, Config, IkFailure, OpwSolver};
 use ps_model::Pose;
 
 /// What to do when the programmed speed would drive a joint past its speed limit.
@@ -593,19 +593,23 @@ pub struct MotionPlanner<'a> {
     start_seed: Option<Vec<f64>>,
 }
 
-/// The IK targets of one placement's timing nodes, in the products (and their order) of
-/// [`MotionPlanner::solve_pose`] and [`ps_kinematics::OpwSolver::solve_config`], so the same bits:
-/// `tip_in_base = (wobj_in_base ∘ tcp_in_wobj) ∘ flange_in_tcp` and, for an OPW arm,
-/// `(base_in_opw_base ∘ tip_in_base) ∘ opw_flange_in_tip`. Every rotation in these products, and
-/// each rotation times the constant translation after it, depends only on the TCP rotation, so
-/// they are kept for the last few TCP rotations (bitwise): along constant tool orientation a node
-/// then costs two rotations of a vector instead of four pose products. (The path's slerp gives
-/// a handful of last-bit variants of one orientation, alternating: hence several entries.)
+/// The IK targets of one placement's timing nodes. For an OPW arm a node's target, the OPW
+/// flange in the OPW base, is `frame ∘ tcp_in_wobj ∘ tail` with the placement's constant frames
+/// folded once: `frame = base_in_opw_base ∘ wobj_in_base`, `tail = flange_in_tcp ∘
+/// opw_flange_in_tip` (the same pose as [`MotionPlanner::solve_pose`]'s products, to within
+/// rounding: a few 1e-16 m and rad). For other arms it is the tip pose `(wobj_in_base ∘
+/// tcp_in_wobj) ∘ flange_in_tcp` of `solve_pose`, to the last bit. The rotation, and the
+/// rotated offset `(frame.rotation * tcp rotation) * tail.translation`, depend only on the TCP
+/// rotation, so they are kept for the last few TCP rotations (bitwise): along constant tool
+/// orientation a node then costs one rotation of a vector instead of the pose products. (The
+/// path's slerp gives a handful of last-bit variants of one orientation, alternating: hence
+/// several entries.)
 struct NodeTargets<'p> {
     wobj_in_base: &'p Pose,
-    flange_in_tcp: &'p Pose,
-    /// `base_in_opw_base` and `opw_flange_in_tip` of an OPW arm.
-    opw_frames: Option<(&'p Pose, &'p Pose)>,
+    /// The OPW solver when the targets are OPW flange poses.
+    opw: Option<&'p OpwSolver>,
+    frame: Pose,
+    tail: Pose,
     entries: [Option<RotationProducts>; NODE_TARGET_ROTATIONS],
     /// The entry used last (looked at first) and the one to replace next.
     last: usize,
@@ -620,25 +624,27 @@ const NODE_TARGET_ROTATIONS: usize = 8;
 #[derive(Clone, Copy)]
 struct RotationProducts {
     tcp_rotation: Matrix3<f64>,
-    /// `(wobj_in_base ∘ tcp_in_wobj).rotation` times `flange_in_tcp.translation`, and the tip
-    /// rotation in the base (it times `flange_in_tcp.rotation`).
-    flange_offset_in_base: Vector3<f64>,
-    tip_rotation_in_base: Matrix3<f64>,
-    /// `(base_in_opw_base ∘ tip).rotation` times `opw_flange_in_tip.translation`, and the OPW
-    /// flange rotation (it times `opw_flange_in_tip.rotation`).
-    opw_flange_offset_in_opw_base: Vector3<f64>,
-    opw_flange_rotation_in_opw_base: Matrix3<f64>,
+    /// `(frame.rotation * tcp_rotation) * tail.translation`, and the target's rotation
+    /// `(frame.rotation * tcp_rotation) * tail.rotation`.
+    offset: Vector3<f64>,
+    rotation: Matrix3<f64>,
 }
 
 impl<'p> NodeTargets<'p> {
-    fn new(ik: &'p ArmIk, wobj_in_base: &'p Pose, flange_in_tcp: &'p Pose) -> Self {
+    fn new(ik: &'p ArmIk, wobj_in_base: &'p Pose, flange_in_tcp: &Pose) -> Self {
+        let (opw, frame, tail) = match ik {
+            ArmIk::Opw(opw) => (
+                Some(opw),
+                opw.base_in_opw_base().compose(wobj_in_base),
+                flange_in_tcp.compose(opw.opw_flange_in_tip()),
+            ),
+            ArmIk::Numerical { .. } => (None, *wobj_in_base, *flange_in_tcp),
+        };
         NodeTargets {
             wobj_in_base,
-            flange_in_tcp,
-            opw_frames: match ik {
-                ArmIk::Opw(opw) => Some((opw.base_in_opw_base(), opw.opw_flange_in_tip())),
-                ArmIk::Numerical { .. } => None,
-            },
+            opw,
+            frame,
+            tail,
             entries: [None; NODE_TARGET_ROTATIONS],
             last: 0,
             next: 0,
@@ -665,24 +671,11 @@ impl<'p> NodeTargets<'p> {
                 }
             }
         }
-        let tcp_rotation_in_base = self.wobj_in_base.rotation * tcp_rotation;
-        let tip_rotation_in_base = tcp_rotation_in_base * self.flange_in_tcp.rotation;
-        let (opw_flange_offset_in_opw_base, opw_flange_rotation_in_opw_base) = match self.opw_frames {
-            Some((base_in_opw_base, opw_flange_in_tip)) => {
-                let tip_rotation_in_opw_base = base_in_opw_base.rotation * tip_rotation_in_base;
-                (
-                    tip_rotation_in_opw_base * opw_flange_in_tip.translation,
-                    tip_rotation_in_opw_base * opw_flange_in_tip.rotation,
-                )
-            }
-            None => (Vector3::zeros(), Matrix3::identity()),
-        };
+        let head_rotation = self.frame.rotation * tcp_rotation;
         let e = RotationProducts {
             tcp_rotation: *tcp_rotation,
-            flange_offset_in_base: tcp_rotation_in_base * self.flange_in_tcp.translation,
-            tip_rotation_in_base,
-            opw_flange_offset_in_opw_base,
-            opw_flange_rotation_in_opw_base,
+            offset: head_rotation * self.tail.translation,
+            rotation: head_rotation * self.tail.rotation,
         };
         self.entries[self.next] = Some(e);
         self.last = self.next;
@@ -690,23 +683,14 @@ impl<'p> NodeTargets<'p> {
         e
     }
 
-    /// The tip (flange) pose in the base and, for an OPW arm, the OPW flange in the OPW base,
-    /// for the TCP pose `tcp_in_wobj`.
+    /// The target for the TCP pose `tcp_in_wobj`: the OPW flange in the OPW base for an OPW
+    /// arm, else the tip (flange) pose in the base.
     #[inline]
-    fn at(&mut self, tcp_in_wobj: &Pose) -> (Pose, Option<Pose>) {
+    fn at(&mut self, tcp_in_wobj: &Pose) -> Pose {
         let e = self.products(&tcp_in_wobj.rotation);
-        let wobj = self.wobj_in_base;
         // Pose::compose's translation: rotation * translation + translation.
-        let tcp_in_base = wobj.rotation * tcp_in_wobj.translation + wobj.translation;
-        let tip_in_base = Pose::new(e.tip_rotation_in_base, e.flange_offset_in_base + tcp_in_base);
-        let opw_flange = self.opw_frames.map(|(base_in_opw_base, _)| {
-            let tip_in_opw_base = base_in_opw_base.rotation * tip_in_base.translation + base_in_opw_base.translation;
-            Pose::new(
-                e.opw_flange_rotation_in_opw_base,
-                e.opw_flange_offset_in_opw_base + tip_in_opw_base,
-            )
-        });
-        (tip_in_base, opw_flange)
+        let tcp_in_frame = self.frame.rotation * tcp_in_wobj.translation + self.frame.translation;
+        Pose::new(e.rotation, e.offset + tcp_in_frame)
     }
 }
 
@@ -921,9 +905,9 @@ impl<'a> MotionPlanner<'a> {
             .map_err(|e| self.path_failure(e, wobj_in_base, tcp_in_wobj, s, point))
     }
 
-    /// Timing node `j`'s IK near `seed` at the placement of `targets`: the same result, to the
-    /// last bit, as [`Self::solve_pose`] with the node's TCP pose, with fewer products (see
-    /// [`NodeTargets`]).
+    /// Timing node `j`'s IK near `seed` at the placement of `targets`: the result of
+    /// [`Self::solve_pose`] with the node's TCP pose, with fewer products (see [`NodeTargets`]):
+    /// the same bits for a numerical arm, within 1e-12 rad for an OPW arm.
     #[inline]
     fn solve_node(
         &self,
@@ -935,15 +919,17 @@ impl<'a> MotionPlanner<'a> {
     ) -> Result<ps_kinematics::Singularity, PathFailure> {
         let tcp_in_wobj = &self.grid_tcp_in_wobj[j];
         let s = self.grid_s[j];
-        let (tip_in_base, opw_flange_in_opw_base) = targets.at(tcp_in_wobj);
-        let result = match (self.ik, opw_flange_in_opw_base, <&[f64; 6]>::try_from(seed)) {
-            (ArmIk::Opw(opw), Some(target), Ok(seed6)) if q.len() == 6 => {
+        let target = targets.at(tcp_in_wobj);
+        let result = match (targets.opw, <&[f64; 6]>::try_from(seed)) {
+            (Some(opw), Ok(seed6)) if q.len() == 6 => {
                 opw.solve_opw(&target, self.options.config, seed6, tracking).map(|sol| {
                     q.copy_from_slice(&sol.q);
                     sol.singularity
                 })
             }
-            _ => self.ik.solve_near(&tip_in_base, self.options.config, seed, tracking, q),
+            // A seed or output of the wrong length: solve_near says so.
+            (Some(_), _) => return self.solve_pose(targets.wobj_in_base, tcp_in_wobj, s, j, seed, tracking, q),
+            (None, _) => self.ik.solve_near(&target, self.options.config, seed, tracking, q),
         };
         result.map_err(|e| self.path_failure(e, targets.wobj_in_base, tcp_in_wobj, s, j))
     }
