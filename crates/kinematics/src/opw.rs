@@ -491,15 +491,15 @@ impl OpwSolver {
             (p.b, 0.0, 1.0)
         } else {
             let h = p.b.hypot(r_beta);
-            (p.b.atan2(r_beta), p.b / h, r_beta / h)
+            (atan2(p.b, r_beta), p.b / h, r_beta / h)
         };
         let on_axis = rho2 < 1e-24;
         let (psi, sin_psi, cos_psi) = if on_axis {
             // Wrist centre on axis 1: any t1 works; keep the seed's.
-            (self.theta_axis(seed, 0) + p.b.atan2(r), 0.0, 1.0)
+            (self.theta_axis(seed, 0) + atan2(p.b, r), 0.0, 1.0)
         } else {
             let inv_rho = 1.0 / rho2.sqrt();
-            (c.y.atan2(c.x), c.y * inv_rho, c.x * inv_rho)
+            (atan2(c.y, c.x), c.y * inv_rho, c.x * inv_rho)
         };
         let tmp3 = c.z - p.c1;
         let k2 = self.k * self.k;
@@ -543,7 +543,7 @@ impl OpwSolver {
         // near c = ±1 that 1 - c² loses.
         let sin_a = ((1.0 - cos_a) * (1.0 + cos_a)).sqrt();
         let sin_bb = ((1.0 - cos_b) * (1.0 + cos_b)).sqrt();
-        let bb = cos_b.acos();
+        let bb = acos(cos_b);
         // Positive bend (t3 + phi3 > 0) is elbow-up in front and elbow-down behind.
         let bend_positive = matches!(
             (shoulder, elbow),
@@ -566,7 +566,7 @@ impl OpwSolver {
                 -sin_bb,
             )
         };
-        let t2 = y2.atan2(x2);
+        let t2 = atan2(y2, x2);
         let inv_s = 1.0 / s;
         let (sin_t2, cos_t2) = (y2 * inv_s, x2 * inv_s);
         let sin_t3 = sin_bend * self.cos_phi3 - cos_b * self.sin_phi3;
@@ -603,17 +603,19 @@ impl OpwSolver {
             let w10 = r[(1, 0)] * c1 - r[(0, 0)] * s1;
             let t4 = self.theta_axis(seed, 3);
             return if m > 0.0 {
-                let sum = w10.atan2(w00);
+                let sum = atan2(w10, w00);
                 ([t4, 0.0, sum - t4], true)
             } else {
-                let diff = (-w10).atan2(-w00);
+                let diff = atan2(-w10, -w00);
                 ([t4, PI, t4 - diff], true)
             };
         }
-        let t5 = sin5.atan2(m);
-        let t4 = w12.atan2(w02);
-        let t6 = ((r[(0, 1)] * c1 + r[(1, 1)] * s1) * s23 + r[(2, 1)] * c23)
-            .atan2(-((r[(0, 0)] * c1 + r[(1, 0)] * s1) * s23 + r[(2, 0)] * c23));
+        let t5 = atan2(sin5, m);
+        let t4 = atan2(w12, w02);
+        let t6 = atan2(
+            (r[(0, 1)] * c1 + r[(1, 1)] * s1) * s23 + r[(2, 1)] * c23,
+            -((r[(0, 0)] * c1 + r[(1, 0)] * s1) * s23 + r[(2, 0)] * c23),
+        );
         match wrist {
             Wrist::NoFlip => ([t4, t5, t6], false),
             Wrist::Flip => ([t4 + PI, -t5, t6 - PI], false),
@@ -693,6 +695,20 @@ pub fn nearest_turn_within(q: f64, seed: f64, lower: f64, upper: f64) -> Option<
     }
     let k = round_turns((seed - q) / TWO_PI).clamp(k_min, k_max);
     Some((q + TWO_PI * k).clamp(lower, upper))
+}
+
+/// `atan2` of the IK's angles: the `libm` crate's (FreeBSD msun, as musl), like glibc's within
+/// 1 ulp, for fewer instructions than glibc 2.36's (see README, "Performance") and the same bits
+/// on every platform.
+#[inline]
+fn atan2(y: f64, x: f64) -> f64 {
+    libm::atan2(y, x)
+}
+
+/// `acos` of the IK's elbow angle, from the `libm` crate (see [`atan2`]).
+#[inline]
+fn acos(x: f64) -> f64 {
+    libm::acos(x)
 }
 
 #[inline]
