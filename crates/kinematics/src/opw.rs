@@ -15,6 +15,7 @@ use crate::fk::Chain;
 use nalgebra::{Matrix3, Vector3};
 use ps_model::{JointKind, Pose, Robot};
 use std::f64::consts::PI;
+use wide::{f64x2, f64x4};
 
 const TWO_PI: f64 = 2.0 * PI;
 
@@ -355,24 +356,21 @@ impl OpwSolver {
         let target = self.opw_target(tip_in_base);
         for shoulder in [Shoulder::Front, Shoulder::Back] {
             for elbow in [Elbow::Up, Elbow::Down] {
-                let Some(arm) = self.arm_angles(&target, shoulder, elbow, seed) else {
+                let Some(branch) = self.branch(&target, shoulder, elbow, seed) else {
                     continue;
                 };
                 for wrist in [Wrist::NoFlip, Wrist::Flip] {
-                    let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, wrist, seed);
-                    if wrist_singular && wrist == Wrist::Flip {
-                        continue; // same joint vector as the no-flip solution
-                    }
-                    let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
+                    let t = match wrist {
+                        Wrist::NoFlip => branch.t,
+                        // A singular wrist's flip is the same joint vector as the no-flip one.
+                        Wrist::Flip if branch.singularity.wrist => continue,
+                        Wrist::Flip => flipped(&branch.t),
+                    };
                     if let Ok(q) = self.to_joints(&t, seed) {
                         out.items[out.len] = IkSolution {
                             q,
                             config: Config { shoulder, elbow, wrist },
-                            singularity: Singularity {
-                                wrist: wrist_singular,
-                                shoulder: arm.shoulder_singular,
-                                elbow: arm.elbow_singular,
-                            },
+                            singularity: branch.singularity,
                         };
                         out.len += 1;
                     }
@@ -433,11 +431,13 @@ impl OpwSolver {
         tracking: bool,
     ) -> Result<IkSolution, IkFailure> {
         let target = opw_flange_in_opw_base;
-        let arm = self
-            .arm_angles(target, config.shoulder, config.elbow, seed)
+        let branch = self
+            .branch(target, config.shoulder, config.elbow, seed)
             .ok_or(IkFailure::Unreachable)?;
-        let (t456, wrist_singular) = self.wrist_angles(&target.rotation, &arm, config.wrist, seed);
-        let t = [arm.t1, arm.t2, arm.t3, t456[0], t456[1], t456[2]];
+        let t = match config.wrist {
+            Wrist::Flip if !branch.singularity.wrist => flipped(&branch.t),
+            _ => branch.t,
+        };
         let q = if tracking {
             self.to_joints_tracking(&t, seed)?
         } else {
@@ -446,11 +446,7 @@ impl OpwSolver {
         Ok(IkSolution {
             q,
             config,
-            singularity: Singularity {
-                wrist: wrist_singular,
-                shoulder: arm.shoulder_singular,
-                elbow: arm.elbow_singular,
-            },
+            singularity: branch.singularity,
         })
     }
 
@@ -467,12 +463,53 @@ impl OpwSolver {
         self.sign[i] * q[i] + self.offset[i]
     }
 
-    /// t1, t2, t3 of one shoulder and elbow branch, with the sines and cosines of t1 and t2 + t3
-    /// that the wrist needs. One inverse trigonometric call per angle (atan2 for t1 and t2, acos
-    /// for t3; none for the shoulder offset's angle when b = 0); the sines and cosines come from
-    /// the same geometry by angle addition, so no `sin_cos` of the angles just computed.
+    /// The no-flip solution of one shoulder and elbow branch (OPW angles) and its singularities;
+    /// the flip is [`flipped`] of it unless the wrist is singular. Six inverse trigonometric
+    /// functions, evaluated together (see [`atan2_six`]): the sines and cosines of t1 and t2 + t3
+    /// come from the geometry by angle addition, not from the angles, so every argument is known
+    /// before the first of them.
     #[inline]
-    fn arm_angles(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed: &[f64; 6]) -> Option<ArmAngles> {
+    fn branch(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed: &[f64; 6]) -> Option<BranchAngles> {
+        let arm = self.arm_geometry(target, shoulder, elbow, seed)?;
+        let wrist = WristGeometry::of(&target.rotation, &arm);
+        let [psi, t2, bb, t4, t5, t6] = atan2_six(
+            [arm.psi.0, arm.t2.0, arm.bend.0, wrist.t4.0, wrist.t5.0, wrist.t6.0],
+            [arm.psi.1, arm.t2.1, arm.bend.1, wrist.t4.1, wrist.t5.1, wrist.t6.1],
+        );
+        let t1 = arm.t1_from_psi(arm.psi_on_axis.unwrap_or(psi));
+        let t3 = if arm.bend_positive {
+            bb - self.phi3
+        } else {
+            -bb - self.phi3
+        };
+        let (t4, t5, t6) = match wrist.singular {
+            // Only t4 + t6 (m = 1) or t4 - t6 (m = -1) is defined: t4 from the seed; the t4 lane
+            // holds that sum or difference.
+            Some(m_positive) => {
+                let t4_seed = self.theta_axis(seed, 3);
+                if m_positive {
+                    (t4_seed, 0.0, t4 - t4_seed)
+                } else {
+                    (t4_seed, PI, t4_seed - t4)
+                }
+            }
+            None => (t4, t5, t6),
+        };
+        Some(BranchAngles {
+            t: [t1, t2, t3, t4, t5, t6],
+            singularity: Singularity {
+                wrist: wrist.singular.is_some(),
+                shoulder: arm.shoulder_singular,
+                elbow: arm.elbow_singular,
+            },
+        })
+    }
+
+    /// The arm's part of [`Self::branch`]: the atan2 arguments of psi (axis 1 towards the wrist
+    /// centre), t2 and the elbow's bend, the sines and cosines of t1 and t2 + t3, or None when
+    /// out of reach.
+    #[inline]
+    fn arm_geometry(&self, target: &Pose, shoulder: Shoulder, elbow: Elbow, seed: &[f64; 6]) -> Option<ArmGeometry> {
         let p = &self.params;
         let ez = target.rotation.column(2);
         let c = target.translation - ez * p.c4;
@@ -494,21 +531,18 @@ impl OpwSolver {
             (atan2(p.b, r_beta), p.b / h, r_beta / h)
         };
         let on_axis = rho2 < 1e-24;
-        let (psi, sin_psi, cos_psi) = if on_axis {
-            // Wrist centre on axis 1: any t1 works; keep the seed's.
-            (self.theta_axis(seed, 0) + atan2(p.b, r), 0.0, 1.0)
+        let (sin_psi, cos_psi) = if on_axis {
+            (0.0, 1.0)
         } else {
             let inv_rho = 1.0 / rho2.sqrt();
-            (atan2(c.y, c.x), c.y * inv_rho, c.x * inv_rho)
+            (c.y * inv_rho, c.x * inv_rho)
         };
         let tmp3 = c.z - p.c1;
         let k2 = self.k * self.k;
         let c2 = p.c2;
-        // t1 with its sine and cosine, s² and the wrist centre seen from axis 2 as the point
-        // (gamma_y, tmp3) at the angle gamma = atan2(gamma_y, tmp3).
-        let (t1, s1, c1, s2, gamma_y) = match shoulder {
+        // sin and cos of t1, s² and the wrist centre seen from axis 2 as the point (gamma_y, tmp3).
+        let (s1, c1, s2, gamma_y) = match shoulder {
             Shoulder::Front => (
-                psi - beta,
                 sin_psi * cos_beta - cos_psi * sin_beta,
                 cos_psi * cos_beta + sin_psi * sin_beta,
                 nx1 * nx1 + tmp3 * tmp3,
@@ -518,7 +552,6 @@ impl OpwSolver {
                 let n2 = nx1 + 2.0 * p.a1;
                 // sin and cos of (psi + beta) - pi
                 (
-                    psi + beta - PI,
                     -(sin_psi * cos_beta + cos_psi * sin_beta),
                     -(cos_psi * cos_beta - sin_psi * sin_beta),
                     n2 * n2 + tmp3 * tmp3,
@@ -526,7 +559,12 @@ impl OpwSolver {
                 )
             }
         };
-        let (s1, c1) = if on_axis { t1.sin_cos() } else { (s1, c1) };
+        // Wrist centre on axis 1: any t1 works; keep the seed's (then sin and cos of t1 from it).
+        let psi_on_axis = on_axis.then(|| self.theta_axis(seed, 0) + atan2(p.b, r));
+        let (s1, c1) = match psi_on_axis {
+            Some(psi) => t1_from_psi(shoulder, psi, beta).sin_cos(),
+            None => (s1, c1),
+        };
         let s = s2.sqrt();
         if s < 1e-12 {
             return None;
@@ -543,38 +581,30 @@ impl OpwSolver {
         // near c = ±1 that 1 - c² loses.
         let sin_a = ((1.0 - cos_a) * (1.0 + cos_a)).sqrt();
         let sin_bb = ((1.0 - cos_b) * (1.0 + cos_b)).sqrt();
-        let bb = acos(cos_b);
         // Positive bend (t3 + phi3 > 0) is elbow-up in front and elbow-down behind.
         let bend_positive = matches!(
             (shoulder, elbow),
             (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down)
         );
-        // t2 = gamma -+ a as one atan2 of the point (gamma_y, tmp3) rotated by -+a (its length
-        // is s), t3 = +-bb - phi3.
-        let (y2, x2, t3, sin_bend) = if bend_positive {
-            (
-                gamma_y * cos_a - tmp3 * sin_a,
-                tmp3 * cos_a + gamma_y * sin_a,
-                bb - self.phi3,
-                sin_bb,
-            )
+        // t2 = gamma -+ a is the angle of the point (gamma_y, tmp3) rotated by -+a (its length
+        // is s); t3 = +-bb - phi3.
+        let (y2, x2, sin_bend) = if bend_positive {
+            (gamma_y * cos_a - tmp3 * sin_a, tmp3 * cos_a + gamma_y * sin_a, sin_bb)
         } else {
-            (
-                gamma_y * cos_a + tmp3 * sin_a,
-                tmp3 * cos_a - gamma_y * sin_a,
-                -bb - self.phi3,
-                -sin_bb,
-            )
+            (gamma_y * cos_a + tmp3 * sin_a, tmp3 * cos_a - gamma_y * sin_a, -sin_bb)
         };
-        let t2 = atan2(y2, x2);
         let inv_s = 1.0 / s;
         let (sin_t2, cos_t2) = (y2 * inv_s, x2 * inv_s);
         let sin_t3 = sin_bend * self.cos_phi3 - cos_b * self.sin_phi3;
         let cos_t3 = cos_b * self.cos_phi3 + sin_bend * self.sin_phi3;
-        Some(ArmAngles {
-            t1,
-            t2,
-            t3,
+        Some(ArmGeometry {
+            psi: (c.y, c.x),
+            t2: (y2, x2),
+            bend: (sin_bb, cos_b),
+            psi_on_axis,
+            shoulder,
+            beta,
+            bend_positive,
             s1,
             c1,
             s23: sin_t2 * cos_t3 + cos_t2 * sin_t3,
@@ -582,44 +612,6 @@ impl OpwSolver {
             shoulder_singular,
             elbow_singular,
         })
-    }
-
-    /// t4, t5, t6 of one wrist branch for the target rotation `r` (OPW flange in OPW base), from
-    /// the entries of `W = Ry(-t23) Rz(-t1) r` that each needs; true when the wrist is singular.
-    #[inline]
-    fn wrist_angles(&self, r: &Matrix3<f64>, arm: &ArmAngles, wrist: Wrist, seed: &[f64; 6]) -> ([f64; 3], bool) {
-        let (s1, c1, s23, c23) = (arm.s1, arm.c1, arm.s23, arm.c23);
-        // Column 2 of Rz(-t1) r, x and y.
-        let u = r[(0, 2)] * c1 + r[(1, 2)] * s1;
-        let v = r[(1, 2)] * c1 - r[(0, 2)] * s1;
-        // Column 2 of W is (sin t5 cos t4, sin t5 sin t4, cos t5).
-        let (w02, w12, m) = (u * c23 - r[(2, 2)] * s23, v, u * s23 + r[(2, 2)] * c23);
-        // |sin t5| from the column's other two entries, not sqrt(1 - m²): accurate near the
-        // singularity, where one rounding of m alone moves sqrt(1 - m²) by 1.5e-8.
-        let sin5 = (w02 * w02 + w12 * w12).sqrt();
-        if sin5 < WRIST_SINGULAR {
-            // Only t4 + t6 (m = 1) or t4 - t6 (m = -1) is defined.
-            let w00 = c23 * (r[(0, 0)] * c1 + r[(1, 0)] * s1) - s23 * r[(2, 0)];
-            let w10 = r[(1, 0)] * c1 - r[(0, 0)] * s1;
-            let t4 = self.theta_axis(seed, 3);
-            return if m > 0.0 {
-                let sum = atan2(w10, w00);
-                ([t4, 0.0, sum - t4], true)
-            } else {
-                let diff = atan2(-w10, -w00);
-                ([t4, PI, t4 - diff], true)
-            };
-        }
-        let t5 = atan2(sin5, m);
-        let t4 = atan2(w12, w02);
-        let t6 = atan2(
-            (r[(0, 1)] * c1 + r[(1, 1)] * s1) * s23 + r[(2, 1)] * c23,
-            -((r[(0, 0)] * c1 + r[(1, 0)] * s1) * s23 + r[(2, 0)] * c23),
-        );
-        match wrist {
-            Wrist::NoFlip => ([t4, t5, t6], false),
-            Wrist::Flip => ([t4 + PI, -t5, t6 - PI], false),
-        }
     }
 
     /// OPW angles to URDF joint values on the turn nearest to `seed`, which must be within limits.
@@ -651,10 +643,20 @@ impl OpwSolver {
     }
 }
 
-struct ArmAngles {
-    t1: f64,
-    t2: f64,
-    t3: f64,
+/// One shoulder and elbow branch before its inverse trigonometric functions (see
+/// [`OpwSolver::branch`]).
+struct ArmGeometry {
+    /// atan2 arguments (y, x) of psi, t2 and the elbow's bend bb (t3 = ±bb - phi3).
+    psi: (f64, f64),
+    t2: (f64, f64),
+    bend: (f64, f64),
+    /// psi when the wrist centre is on axis 1 (from the seed; the psi lane is then unused).
+    psi_on_axis: Option<f64>,
+    shoulder: Shoulder,
+    /// The angle of the shoulder offset b seen from axis 1.
+    beta: f64,
+    /// t3 + phi3 > 0
+    bend_positive: bool,
     /// sin and cos of t1 and of t2 + t3
     s1: f64,
     c1: f64,
@@ -662,6 +664,80 @@ struct ArmAngles {
     c23: f64,
     shoulder_singular: bool,
     elbow_singular: bool,
+}
+
+impl ArmGeometry {
+    #[inline]
+    fn t1_from_psi(&self, psi: f64) -> f64 {
+        t1_from_psi(self.shoulder, psi, self.beta)
+    }
+}
+
+/// t1 of the shoulder branch from psi and beta (see [`OpwSolver::arm_geometry`]).
+#[inline]
+fn t1_from_psi(shoulder: Shoulder, psi: f64, beta: f64) -> f64 {
+    match shoulder {
+        Shoulder::Front => psi - beta,
+        Shoulder::Back => psi + beta - PI,
+    }
+}
+
+/// The wrist's part of [`OpwSolver::branch`]: atan2 arguments (y, x) from the entries of
+/// `W = Ry(-t23) Rz(-t1) r` (r the OPW flange rotation in the OPW base) that each angle needs.
+struct WristGeometry {
+    t4: (f64, f64),
+    t5: (f64, f64),
+    t6: (f64, f64),
+    /// Some(m > 0) when the wrist is singular: then `t4` holds the arguments of t4 + t6 (m = 1)
+    /// or of t4 - t6 (m = -1), and t5, t6 are unused.
+    singular: Option<bool>,
+}
+
+impl WristGeometry {
+    #[inline]
+    fn of(r: &Matrix3<f64>, arm: &ArmGeometry) -> WristGeometry {
+        let (s1, c1, s23, c23) = (arm.s1, arm.c1, arm.s23, arm.c23);
+        // Column 2 of Rz(-t1) r, x and y.
+        let u = r[(0, 2)] * c1 + r[(1, 2)] * s1;
+        let v = r[(1, 2)] * c1 - r[(0, 2)] * s1;
+        // Column 2 of W is (sin t5 cos t4, sin t5 sin t4, cos t5).
+        let (w02, w12, m) = (u * c23 - r[(2, 2)] * s23, v, u * s23 + r[(2, 2)] * c23);
+        // |sin t5| from the column's other two entries, not sqrt(1 - m²): accurate near the
+        // singularity, where one rounding of m alone moves sqrt(1 - m²) by 1.5e-8.
+        let sin5 = (w02 * w02 + w12 * w12).sqrt();
+        // Row 2 of W, x and y: (-sin t5 cos t6, sin t5 sin t6).
+        let w20 = (r[(0, 0)] * c1 + r[(1, 0)] * s1) * s23 + r[(2, 0)] * c23;
+        let w21 = (r[(0, 1)] * c1 + r[(1, 1)] * s1) * s23 + r[(2, 1)] * c23;
+        let t4 = if sin5 < WRIST_SINGULAR {
+            let w00 = c23 * (r[(0, 0)] * c1 + r[(1, 0)] * s1) - s23 * r[(2, 0)];
+            let w10 = r[(1, 0)] * c1 - r[(0, 0)] * s1;
+            if m > 0.0 {
+                (w10, w00)
+            } else {
+                (-w10, -w00)
+            }
+        } else {
+            (w12, w02)
+        };
+        WristGeometry {
+            t4,
+            t5: (sin5, m),
+            t6: (w21, -w20),
+            singular: (sin5 < WRIST_SINGULAR).then_some(m > 0.0),
+        }
+    }
+}
+
+/// The no-flip OPW angles of a branch and its singularities.
+struct BranchAngles {
+    t: [f64; 6],
+    singularity: Singularity,
+}
+
+/// The wrist-flipped twin of a non-singular solution: (t4 + pi, -t5, t6 - pi).
+#[inline]
+fn flipped(t: &[f64; 6]) -> [f64; 6] {
+    [t[0], t[1], t[2], t[3] + PI, -t[4], t[5] - PI]
 }
 
 /// Joint limit tolerance (rad): values this close outside a limit count as on it.
@@ -697,19 +773,39 @@ pub fn nearest_turn_within(q: f64, seed: f64, lower: f64, upper: f64) -> Option<
     Some((q + TWO_PI * k).clamp(lower, upper))
 }
 
-/// `atan2` of the IK's angles: the `libm` crate's (FreeBSD msun, as musl), like glibc's within
-/// 1 ulp, for fewer instructions than glibc 2.36's (see README, "Performance") and the same bits
-/// on every platform.
+/// `atan2` of the IK's rare paths (the shoulder offset's angle, the wrist centre on axis 1,
+/// angles near ±pi in [`atan2_six`]): the `libm` crate's (FreeBSD msun, as musl), within 1 ulp
+/// like glibc's, in fewer instructions (about 100 a call against glibc 2.36's 147) and the same
+/// bits on every platform.
 #[inline]
 fn atan2(y: f64, x: f64) -> f64 {
     libm::atan2(y, x)
 }
 
-/// `acos` of the IK's elbow angle, from the `libm` crate (see [`atan2`]).
+/// `atan2(y[i], x[i])` of the six angles of one IK branch at once: `wide`'s vectorised atan2
+/// (Agner Fog's vector class library, the Cephes rational approximation; within 2 ulp of
+/// libm's, see the test) on four and two lanes, about a quarter of the instructions of six
+/// scalar calls. Within [`HALF_TURN_BAND`] of ±pi a lane takes libm's value instead (rare), so
+/// that an axis at exactly ±180° (a symmetric placement's first node), whose turn nearest the
+/// seed the last bit decides, is decided as by libm. The IK never uses a lane whose arguments
+/// are both zero.
 #[inline]
-fn acos(x: f64) -> f64 {
-    libm::acos(x)
+fn atan2_six(y: [f64; 6], x: [f64; 6]) -> [f64; 6] {
+    let a = f64x4::new([y[0], y[1], y[2], y[3]]).atan2(f64x4::new([x[0], x[1], x[2], x[3]]));
+    let b = f64x2::new([y[4], y[5]]).atan2(f64x2::new([x[4], x[5]]));
+    let ([a0, a1, a2, a3], [b0, b1]) = (a.to_array(), b.to_array());
+    let mut t = [a0, a1, a2, a3, b0, b1];
+    for i in 0..6 {
+        if t[i].abs() > PI - HALF_TURN_BAND {
+            t[i] = atan2(y[i], x[i]);
+        }
+    }
+    t
 }
+
+/// Angles (rad) this close to ±pi come from libm's atan2 in [`atan2_six`]: far wider than the
+/// 2 ulp (1e-15 rad) by which the two may differ there.
+const HALF_TURN_BAND: f64 = 1e-9;
 
 #[inline]
 fn wrap_pi(a: f64) -> f64 {
@@ -779,5 +875,78 @@ mod tests {
             assert_eq!(round_turns(v).to_bits(), v.round().to_bits(), "{v:e}");
         }
         assert!(round_turns(f64::NAN).is_nan());
+    }
+
+    /// Distance in units in the last place between two finite f64 (through zero across signs).
+    fn ulps(a: f64, b: f64) -> u64 {
+        let key = |v: f64| {
+            let bits = v.to_bits() as i64;
+            if bits < 0 {
+                i64::MIN - bits
+            } else {
+                bits
+            }
+        };
+        key(a).abs_diff(key(b))
+    }
+
+    /// The batched atan2 of the IK agrees with libm's scalar atan2 (msun, < 1 ulp) within
+    /// `ATAN2_SIX_MAX_ULPS` in every quadrant, at arguments from 1e-12 to 1e3 and their ratios
+    /// (the IK's pairs are lengths of a metre or unit-vector components), on the axes and at
+    /// signed zeros as atan2 defines them, and in every lane.
+    #[test]
+    fn atan2_six_is_atan2_within_two_ulps() {
+        const ATAN2_SIX_MAX_ULPS: u64 = 2;
+        use crate::sampling::{seeded_rng, SmallRng};
+        use rand::Rng;
+        let mut rng = seeded_rng(7);
+        let mut pairs = Vec::new();
+        for _ in 0..200_000 {
+            let mag = |rng: &mut SmallRng| 10f64.powf(rng.random_range(-12.0..3.0));
+            let sign = |rng: &mut SmallRng| if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            pairs.push((sign(&mut rng) * mag(&mut rng), sign(&mut rng) * mag(&mut rng)));
+        }
+        for &v in &[0.0, -0.0, 1.0, -1.0, 1e-300, -2.5] {
+            for &w in &[0.0, -0.0, 1.0, -1.0, 3.0, -1e-7] {
+                pairs.push((v, w));
+            }
+        }
+        let mut worst = (0, 0.0, 0.0);
+        for chunk in pairs.chunks(6) {
+            let mut y = [0.5; 6];
+            let mut x = [0.5; 6];
+            for (i, &(yi, xi)) in chunk.iter().enumerate() {
+                (y[i], x[i]) = (yi, xi);
+            }
+            for lane in 0..6 {
+                // Rotate the lanes so every pair goes through every lane once in a while.
+                let (mut yr, mut xr) = (y, x);
+                yr.rotate_left(lane);
+                xr.rotate_left(lane);
+                let got = atan2_six(yr, xr);
+                for i in 0..6 {
+                    let want = libm::atan2(yr[i], xr[i]);
+                    let d = ulps(got[i], want);
+                    if d > worst.0 {
+                        worst = (d, yr[i], xr[i]);
+                    }
+                }
+            }
+        }
+        assert!(
+            worst.0 <= ATAN2_SIX_MAX_ULPS,
+            "{} ulps at atan2({:e}, {:e})",
+            worst.0,
+            worst.1,
+            worst.2
+        );
+        // Near ±pi, libm's bits: there the Cephes form rounds pi - z without pi's low part.
+        for y in [3e-16, 2.5e-16, -3e-16, 1e-17, 0.0, -0.0, 1e-10] {
+            let got = atan2_six([y; 6], [-1.0; 6]);
+            assert!(
+                got.iter().all(|g| g.to_bits() == libm::atan2(y, -1.0).to_bits()),
+                "atan2({y:e}, -1)"
+            );
+        }
     }
 }
