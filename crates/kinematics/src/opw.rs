@@ -795,9 +795,12 @@ fn atan2_six(y: [f64; 6], x: [f64; 6]) -> [f64; 6] {
     let b = f64x2::new([y[4], y[5]]).atan2(f64x2::new([x[4], x[5]]));
     let ([a0, a1, a2, a3], [b0, b1]) = (a.to_array(), b.to_array());
     let mut t = [a0, a1, a2, a3, b0, b1];
-    for i in 0..6 {
-        if t[i].abs() > PI - HALF_TURN_BAND {
-            t[i] = atan2(y[i], x[i]);
+    let band = PI - HALF_TURN_BAND;
+    if a.abs().simd_gt(f64x4::splat(band)).any() || b.abs().simd_gt(f64x2::splat(band)).any() {
+        for i in 0..6 {
+            if t[i].abs() > band {
+                t[i] = atan2(y[i], x[i]);
+            }
         }
     }
     t
