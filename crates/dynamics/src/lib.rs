@@ -9,6 +9,7 @@ pub mod aba;
 pub mod drive;
 pub mod energy;
 pub mod export;
+pub mod lanes;
 pub mod log;
 pub mod rnea;
 
@@ -18,6 +19,7 @@ pub use energy::{
     central_differences, trajectory_energy, EnergyQuantity, EnergySummary, EnergyWorkspace, JointTrajectory,
     NonFiniteEnergy, SampleOutput,
 };
+pub use lanes::{rnea_lanes, LaneData, LaneValues, LANES};
 pub use rnea::{
     gravity_torques, mass_matrix, rnea, rnea_parts, rnea_with_gravity, BodyPart, DynamicsData, DynamicsModel,
     STANDARD_GRAVITY,

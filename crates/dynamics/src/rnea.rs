@@ -14,15 +14,15 @@ use ps_model::{Axis, Inertial, JointKind, Robot, Tool};
 pub const STANDARD_GRAVITY: f64 = 9.81;
 
 #[derive(Clone, Debug)]
-struct BodyDyn {
-    mass: f64,
+pub(crate) struct BodyDyn {
+    pub(crate) mass: f64,
     /// Centre of mass in the body frame.
-    com: Vector3<f64>,
+    pub(crate) com: Vector3<f64>,
     /// Inertia about the centre of mass, body axes.
-    inertia_com: Matrix3<f64>,
+    pub(crate) inertia_com: Matrix3<f64>,
     /// The products of inertia are exact zeros (most URDF bodies): `inertia_com * v` is then
     /// the diagonal times `v`, the same bits (the skipped terms are exact zeros).
-    diagonal: bool,
+    pub(crate) diagonal: bool,
 }
 
 impl BodyDyn {
@@ -52,18 +52,18 @@ impl BodyDyn {
 #[derive(Clone, Debug)]
 pub struct DynamicsModel {
     pub chain: Chain,
-    bodies: Vec<BodyDyn>,
-    axes: Vec<Vector3<f64>>,
-    kinds: Vec<JointKind>,
+    pub(crate) bodies: Vec<BodyDyn>,
+    pub(crate) axes: Vec<Vector3<f64>>,
+    pub(crate) kinds: Vec<JointKind>,
     /// How each joint is evaluated, decided once here rather than at every call.
-    frames: Vec<JointFrame>,
+    pub(crate) frames: Vec<JointFrame>,
     /// Gravity vector in the base frame (m/s²); default (0, 0, -9.81).
     pub gravity_in_base: Vector3<f64>,
 }
 
 /// What a joint's transform is made of, decided when the model is built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum JointFrame {
+pub(crate) enum JointFrame {
     /// A revolute joint about the x (y, z) axis of a frame whose origin rotation is the
     /// identity (every joint of the bundled robots): the rotation is
     /// applied with two products per component instead of a 3x3 product and the joint axis
@@ -99,7 +99,7 @@ fn rotate_back<const A: usize>(s: f64, c: f64, v: &Vector3<f64>) -> Vector3<f64>
 }
 
 /// One body's velocity, angular acceleration and origin acceleration (own frame).
-type Motion = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
+pub(crate) type Motion = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
 
 /// The forward step of a [`JointFrame::RevoluteX`]/`Y`/`Z` joint (`A` its axis): the parent's
 /// motion `(w0, dw0, a0)` carried over the joint origin `p` into the child frame, plus the joint
@@ -129,7 +129,7 @@ fn forward_principal<const A: usize>(
 
 /// The forward step of any joint, with its rotation `r` and origin `p` in the parent at this `q`.
 #[inline(always)]
-fn forward_general(
+pub(crate) fn forward_general(
     r: &Matrix3<f64>,
     p: &Vector3<f64>,
     kind: JointKind,

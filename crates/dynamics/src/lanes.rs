@@ -1,0 +1,438 @@
+//! RNEA of [`LANES`] samples at once, structure of arrays: every quantity is an array with one
+//! value per sample ("lane"), and each step of [`crate::rnea::rnea_with_gravity`] is applied to all
+//! lanes by the same scalar operation in the same order, which the compiler turns into packed SSE2
+//! (or wider) instructions. Rust never contracts `a * b + c` into a fused multiply-add, so every
+//! lane is the scalar RNEA's result bit for bit (tested against it, for the bundled robot and for
+//! robots with rotated origins, general axes and prismatic joints).
+//!
+//! Joints about a principal axis of an unrotated frame (all of the bundled robots') run on the
+//! lanes; other joints ([`crate::rnea`]'s general form) run the scalar code once per lane at their
+//! step, so any chain gives the scalar results.
+
+use crate::rnea::{check_lengths, forward_general, DynamicsModel, JointFrame, Motion};
+use crate::DynamicsError;
+use nalgebra::{Matrix3, Vector3};
+use ps_model::{JointKind, Pose};
+use std::ops::{Add, Mul, Sub};
+
+/// Samples evaluated together: two packed SSE2 operations per lane operation on x86-64, enough to
+/// spread the per-joint bookkeeping without running out of vector registers.
+pub const LANES: usize = 4;
+
+/// One value per lane.
+pub type LaneValues = [f64; LANES];
+
+/// One f64 per lane; the operators act lane by lane.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Lane([f64; LANES]);
+
+impl Lane {
+    #[inline(always)]
+    fn splat(x: f64) -> Lane {
+        Lane([x; LANES])
+    }
+}
+
+impl Add for Lane {
+    type Output = Lane;
+    #[inline(always)]
+    fn add(self, o: Lane) -> Lane {
+        Lane(std::array::from_fn(|i| self.0[i] + o.0[i]))
+    }
+}
+
+impl Sub for Lane {
+    type Output = Lane;
+    #[inline(always)]
+    fn sub(self, o: Lane) -> Lane {
+        Lane(std::array::from_fn(|i| self.0[i] - o.0[i]))
+    }
+}
+
+impl Mul for Lane {
+    type Output = Lane;
+    #[inline(always)]
+    fn mul(self, o: Lane) -> Lane {
+        Lane(std::array::from_fn(|i| self.0[i] * o.0[i]))
+    }
+}
+
+/// Times a value common to all lanes (a model constant): `x * c` is `c * x` bit for bit.
+impl Mul<f64> for Lane {
+    type Output = Lane;
+    #[inline(always)]
+    fn mul(self, c: f64) -> Lane {
+        Lane(std::array::from_fn(|i| self.0[i] * c))
+    }
+}
+
+/// A 3-vector per lane.
+type V3 = [Lane; 3];
+
+#[inline(always)]
+fn add3(a: &V3, b: &V3) -> V3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// `a × b` in nalgebra's order of operations.
+#[inline(always)]
+fn cross(a: &V3, b: &V3) -> V3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// `a × p` for a constant `p`.
+#[inline(always)]
+fn cross_const(a: &V3, p: &Vector3<f64>) -> V3 {
+    [a[1] * p.z - a[2] * p.y, a[2] * p.x - a[0] * p.z, a[0] * p.y - a[1] * p.x]
+}
+
+/// `p × b` for a constant `p`.
+#[inline(always)]
+fn const_cross(p: &Vector3<f64>, b: &V3) -> V3 {
+    [b[2] * p.y - b[1] * p.z, b[0] * p.z - b[2] * p.x, b[1] * p.x - b[0] * p.y]
+}
+
+/// `m v` in nalgebra's order (`gemv`: column 0 times `v.x`, plus column 1 times `v.y`, plus column
+/// 2 times `v.z`).
+#[inline(always)]
+fn matrix_times(m: &Matrix3<f64>, v: &V3) -> V3 {
+    std::array::from_fn(|i| v[0] * m[(i, 0)] + v[1] * m[(i, 1)] + v[2] * m[(i, 2)])
+}
+
+/// Lane `l` of `v`.
+#[inline(always)]
+fn lane(v: &V3, l: usize) -> Vector3<f64> {
+    Vector3::new(v[0].0[l], v[1].0[l], v[2].0[l])
+}
+
+#[inline(always)]
+fn set_lane(v: &mut V3, l: usize, x: &Vector3<f64>) {
+    for (c, x) in v.iter_mut().zip(x.iter()) {
+        c.0[l] = *x;
+    }
+}
+
+/// [`crate::rnea`]'s `rotate`: `R v` for the rotation about principal axis `A` by the angle of
+/// sine `s`, cosine `c`.
+#[inline(always)]
+fn rotate<const A: usize>(s: Lane, c: Lane, v: &V3) -> V3 {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let mut r = *v;
+    r[j] = c * v[j] - s * v[l];
+    r[l] = s * v[j] + c * v[l];
+    r
+}
+
+/// `Rᵀ v` for the rotation of [`rotate`].
+#[inline(always)]
+fn rotate_back<const A: usize>(s: Lane, c: Lane, v: &V3) -> V3 {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let mut r = *v;
+    r[j] = c * v[j] + s * v[l];
+    r[l] = c * v[l] - s * v[j];
+    r
+}
+
+/// Angular velocity, angular acceleration and origin acceleration of a body, per lane.
+type LaneMotion = (V3, V3, V3);
+
+/// [`crate::rnea`]'s `forward_principal` on every lane.
+#[inline(always)]
+fn forward_principal<const A: usize>(
+    (s, c): (Lane, Lane),
+    p: &Vector3<f64>,
+    (w0, dw0, a0): &LaneMotion,
+    qd: Lane,
+    qdd: Lane,
+) -> LaneMotion {
+    let (j, l) = ((A + 1) % 3, (A + 2) % 3);
+    let a = rotate_back::<A>(s, c, &add3(&add3(a0, &cross_const(dw0, p)), &cross(w0, &cross_const(w0, p))));
+    let w_in = rotate_back::<A>(s, c, w0);
+    let dw_in = rotate_back::<A>(s, c, dw0);
+    let mut w = w_in;
+    w[A] = w[A] + qd;
+    let mut dw = dw_in;
+    dw[A] = dw[A] + qdd;
+    dw[j] = dw[j] + w_in[l] * qd;
+    dw[l] = dw[l] - w_in[j] * qd;
+    (w, dw, a)
+}
+
+/// Per-thread scratch of [`rnea_lanes`] (its own, beside [`crate::DynamicsData`]).
+#[derive(Clone, Debug)]
+pub struct LaneData {
+    /// Sine and cosine of joint k's angle (index k-1), principal-axis joints.
+    sin_cos: Vec<(Lane, Lane)>,
+    /// Transform of body k in body k-1 (index k-1) per lane, general joints only.
+    transform: Vec<[Pose; LANES]>,
+    omega: Vec<V3>,
+    domega: Vec<V3>,
+    acc: Vec<V3>,
+}
+
+impl DynamicsModel {
+    /// Scratch for [`rnea_lanes`] on this model.
+    pub fn new_lane_data(&self) -> LaneData {
+        let n = self.dof();
+        LaneData {
+            sin_cos: vec![(Lane::splat(0.0), Lane::splat(1.0)); n],
+            transform: vec![[Pose::default(); LANES]; n],
+            omega: vec![[Lane::default(); 3]; n + 1],
+            domega: vec![[Lane::default(); 3]; n + 1],
+            acc: vec![[Lane::default(); 3]; n + 1],
+        }
+    }
+
+    /// `R v` for joint `k`'s (1-based) rotation at the lanes' state in `data`.
+    #[inline(always)]
+    fn lanes_to_parent(&self, data: &LaneData, k: usize, v: &V3) -> V3 {
+        let (s, c) = data.sin_cos[k - 1];
+        match self.frames[k - 1] {
+            JointFrame::RevoluteX => rotate::<0>(s, c, v),
+            JointFrame::RevoluteY => rotate::<1>(s, c, v),
+            JointFrame::RevoluteZ => rotate::<2>(s, c, v),
+            JointFrame::General => {
+                let mut r = *v;
+                for (l, x) in data.transform[k - 1].iter().enumerate() {
+                    set_lane(&mut r, l, &(x.rotation * lane(v, l)));
+                }
+                r
+            }
+        }
+    }
+
+    /// `p × f` for joint `k`'s (1-based) origin `p` in body `k - 1`.
+    #[inline(always)]
+    fn lanes_origin_cross(&self, data: &LaneData, k: usize, f: &V3) -> V3 {
+        match self.frames[k - 1] {
+            JointFrame::General => {
+                let mut r = *f;
+                for (l, x) in data.transform[k - 1].iter().enumerate() {
+                    set_lane(&mut r, l, &x.translation.cross(&lane(f, l)));
+                }
+                r
+            }
+            _ => const_cross(&self.chain.joints[k - 1].origin.translation, f),
+        }
+    }
+}
+
+/// Joint torques of [`LANES`] states at once: `tau[i][l]` is [`crate::rnea`]'s torque of joint `i`
+/// at the state `q[i][l]`, `qd[i][l]`, `qdd[i][l]` (joint `i`, lane `l`), the very same bits.
+/// [`DynamicsError::Shape`] when a slice is not `model.dof()` long or `data` is another model's.
+pub fn rnea_lanes(
+    model: &DynamicsModel,
+    data: &mut LaneData,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) -> Result<(), DynamicsError> {
+    let n = model.dof();
+    check_lengths(
+        n,
+        &[
+            ("q", q.len()),
+            ("qd", qd.len()),
+            ("qdd", qdd.len()),
+            ("tau", tau.len()),
+            (
+                "the lane scratch data (made by another model)",
+                data.omega.len().saturating_sub(1),
+            ),
+        ],
+    )?;
+    let g = -model.gravity_in_base;
+    let mut parent: LaneMotion = (
+        [Lane::splat(0.0); 3],
+        [Lane::splat(0.0); 3],
+        [Lane::splat(g.x), Lane::splat(g.y), Lane::splat(g.z)],
+    );
+    for k in 1..=n {
+        let (qd_k, qdd_k) = (Lane(qd[k - 1]), Lane(qdd[k - 1]));
+        let frame = model.frames[k - 1];
+        let motion = if frame == JointFrame::General {
+            let (kind, z) = (model.kinds[k - 1], &model.axes[k - 1]);
+            let mut m = parent;
+            for l in 0..LANES {
+                let x = model.chain.joint_transform(k, q[k - 1][l]);
+                let parent_l: Motion = (lane(&parent.0, l), lane(&parent.1, l), lane(&parent.2, l));
+                let (w, dw, a) = forward_general(&x.rotation, &x.translation, kind, z, &parent_l, qd_k.0[l], qdd_k.0[l]);
+                set_lane(&mut m.0, l, &w);
+                set_lane(&mut m.1, l, &dw);
+                set_lane(&mut m.2, l, &a);
+                data.transform[k - 1][l] = x;
+            }
+            m
+        } else {
+            let (mut s, mut c) = (Lane::default(), Lane::default());
+            for l in 0..LANES {
+                (s.0[l], c.0[l]) = q[k - 1][l].sin_cos();
+            }
+            data.sin_cos[k - 1] = (s, c);
+            let p = &model.chain.joints[k - 1].origin.translation;
+            match frame {
+                JointFrame::RevoluteX => forward_principal::<0>((s, c), p, &parent, qd_k, qdd_k),
+                JointFrame::RevoluteY => forward_principal::<1>((s, c), p, &parent, qd_k, qdd_k),
+                _ => forward_principal::<2>((s, c), p, &parent, qd_k, qdd_k),
+            }
+        };
+        data.omega[k] = motion.0;
+        data.domega[k] = motion.1;
+        data.acc[k] = motion.2;
+        parent = motion;
+    }
+    // Backward pass, as in `rnea_with_gravity`.
+    let mut f_child = [Lane::default(); 3];
+    let mut n_child = [Lane::default(); 3];
+    for k in (1..=n).rev() {
+        let b = &model.bodies[k - 1];
+        let (w, dw, a) = (&data.omega[k], &data.domega[k], &data.acc[k]);
+        let inertia_times = |v: &V3| -> V3 {
+            if b.diagonal {
+                let i = &b.inertia_com;
+                [v[0] * i[(0, 0)], v[1] * i[(1, 1)], v[2] * i[(2, 2)]]
+            } else {
+                matrix_times(&b.inertia_com, v)
+            }
+        };
+        let a_com = add3(&add3(a, &cross_const(dw, &b.com)), &cross(w, &cross_const(w, &b.com)));
+        let mut f = [a_com[0] * b.mass, a_com[1] * b.mass, a_com[2] * b.mass];
+        let mut nn = add3(&add3(&inertia_times(dw), &cross(w, &inertia_times(w))), &const_cross(&b.com, &f));
+        if k < n {
+            let f_c = model.lanes_to_parent(data, k + 1, &f_child);
+            f = add3(&f, &f_c);
+            nn = add3(
+                &nn,
+                &add3(
+                    &model.lanes_to_parent(data, k + 1, &n_child),
+                    &model.lanes_origin_cross(data, k + 1, &f_c),
+                ),
+            );
+        }
+        tau[k - 1] = match model.frames[k - 1] {
+            JointFrame::RevoluteX => nn[0].0,
+            JointFrame::RevoluteY => nn[1].0,
+            JointFrame::RevoluteZ => nn[2].0,
+            JointFrame::General => {
+                let z = &model.axes[k - 1];
+                std::array::from_fn(|l| match model.kinds[k - 1] {
+                    JointKind::Revolute => lane(&nn, l).dot(z),
+                    JointKind::Prismatic => lane(&f, l).dot(z),
+                })
+            }
+        };
+        f_child = f;
+        n_child = nn;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rnea::{rnea, JointFrame};
+    use ps_model::{load_urdf, Axis, Robot, Tool, UrdfOptions};
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+    use std::path::Path;
+
+    fn bundled() -> Robot {
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
+        load_urdf(&urdf, &UrdfOptions::default()).unwrap()
+    }
+
+    /// A joint with a rotated origin, one about a general axis, a prismatic one along a principal
+    /// axis and one along a general axis, beside principal revolute joints.
+    fn mixed() -> Robot {
+        let mut robot = bundled();
+        let tilted = *nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.1).matrix();
+        robot.joints[1].origin_in_parent.rotation = tilted;
+        robot.joints[2].axis = Axis::from_unit(Vector3::new(0.0, -1.0, 0.0));
+        robot.joints[3].kind = JointKind::Prismatic;
+        robot.joints[5].kind = JointKind::Prismatic;
+        robot.joints[5].axis = Axis::from_unit(Vector3::new(1.0, 2.0, 2.0) / 3.0);
+        robot
+    }
+
+    /// Every lane of [`rnea_lanes`] against [`rnea`] at random states (some at rest, some with
+    /// zero joint values, where signed zeros could differ), bit for bit.
+    fn assert_lanes_match_rnea(model: &DynamicsModel) {
+        let n = model.dof();
+        let (mut data, mut lanes) = (model.new_data(), model.new_lane_data());
+        let mut rng = SmallRng::seed_from_u64(41);
+        for round in 0..300 {
+            let mut state = vec![[0.0; LANES]; 3 * n];
+            for (i, v) in state.iter_mut().enumerate() {
+                for x in v.iter_mut() {
+                    // Rounds 0 mod 5 at rest (gravity only), 1 mod 5 with a third of the values zero.
+                    let at_rest = round % 5 == 0 && i >= n;
+                    let zero = round % 5 == 1 && rng.random_range(0..3) == 0;
+                    *x = if at_rest || zero { 0.0 } else { rng.random_range(-3.0..3.0) };
+                }
+            }
+            let (q, rest) = state.split_at(n);
+            let (qd, qdd) = rest.split_at(n);
+            let mut tau = vec![[0.0; LANES]; n];
+            rnea_lanes(model, &mut lanes, q, qd, qdd, &mut tau).unwrap();
+            for l in 0..LANES {
+                let pick = |v: &[LaneValues]| v.iter().map(|x| x[l]).collect::<Vec<f64>>();
+                let (ql, qdl, qddl) = (pick(q), pick(qd), pick(qdd));
+                let mut expected = vec![0.0; n];
+                rnea(model, &mut data, &ql, &qdl, &qddl, &mut expected).unwrap();
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+                assert_eq!(
+                    bits(&pick(&tau)),
+                    bits(&expected),
+                    "lane {l} at q {ql:?} qd {qdl:?} qdd {qddl:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn every_lane_is_the_scalar_rnea_bit_for_bit_on_the_bundled_robot() {
+        let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        assert!(model.frames.iter().all(|f| *f != JointFrame::General));
+        assert_lanes_match_rnea(&model);
+        // Under another gravity (an inclined or inverted mount).
+        let mut tilted = model.clone();
+        tilted.gravity_in_base = Vector3::new(1.5, -2.0, 9.5);
+        assert_lanes_match_rnea(&tilted);
+    }
+
+    #[test]
+    fn every_lane_is_the_scalar_rnea_bit_for_bit_with_general_joints_and_inertias() {
+        let model = DynamicsModel::new(&mixed(), Some(&Tool::bundled_default()));
+        let general: Vec<bool> = model.frames.iter().map(|f| *f == JointFrame::General).collect();
+        assert_eq!(general, [false, true, true, true, false, true]);
+        assert_lanes_match_rnea(&model);
+        // Every joint and body on the general path (full inertia products).
+        let mut all_general = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        all_general.frames.iter_mut().for_each(|f| *f = JointFrame::General);
+        all_general.bodies.iter_mut().for_each(|b| b.diagonal = false);
+        assert_lanes_match_rnea(&all_general);
+        // Full inertia products on the principal-axis joints.
+        let mut full_inertia = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        full_inertia.bodies.iter_mut().for_each(|b| {
+            b.inertia_com[(0, 1)] = 0.01;
+            b.inertia_com[(1, 0)] = 0.01;
+            b.diagonal = false;
+        });
+        assert_lanes_match_rnea(&full_inertia);
+    }
+
+    #[test]
+    fn slices_of_the_wrong_length_are_a_shape_error() {
+        let model = DynamicsModel::new(&bundled(), None);
+        let mut lanes = model.new_lane_data();
+        let (state, short) = (vec![[0.0; LANES]; 6], vec![[0.0; LANES]; 5]);
+        let mut tau = vec![[0.0; LANES]; 6];
+        let e = rnea_lanes(&model, &mut lanes, &state, &short, &state, &mut tau).unwrap_err();
+        assert_eq!(e.to_string(), "qd has 5 values, the model 6 joints");
+        let other = DynamicsModel::new(&mixed(), None);
+        let mut foreign = other.new_lane_data();
+        foreign.omega.pop();
+        let e = rnea_lanes(&other, &mut foreign, &state, &state, &state, &mut tau).unwrap_err();
+        assert!(e.to_string().contains("made by another model"), "{e}");
+    }
+}
