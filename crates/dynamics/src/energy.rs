@@ -2,7 +2,11 @@
 //! streamed sample by sample so the scan's hot loop allocates nothing.
 
 use crate::drive::{PowerModel, Regen};
+use crate::lanes::{rnea_lanes, LaneData, LaneValues, LANES};
 use crate::rnea::{rnea, DynamicsData, DynamicsModel};
+
+/// One sample for [`EnergyWorkspace::push_samples`]: time (s), `q`, `qd`, `qdd`.
+pub type Sample<'a> = (f64, &'a [f64], &'a [f64], &'a [f64]);
 
 /// A sampled joint trajectory, row-major (`q[k * dof + i]` is joint `i` at sample `k`).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -188,6 +192,12 @@ pub struct NonFiniteEnergy {
 #[derive(Clone, Debug)]
 pub struct EnergyWorkspace {
     data: DynamicsData,
+    /// [`EnergyWorkspace::push_samples`]'s scratch: the lanes' dynamics and states (joint-major).
+    lanes: LaneData,
+    lane_q: Vec<LaneValues>,
+    lane_qd: Vec<LaneValues>,
+    lane_qdd: Vec<LaneValues>,
+    lane_tau: Vec<LaneValues>,
     pub out: SampleOutput,
     prev_t: f64,
     prev_p_total: f64,
@@ -231,6 +241,11 @@ impl EnergyWorkspace {
         let n = model.dof();
         EnergyWorkspace {
             data: model.new_data(),
+            lanes: model.new_lane_data(),
+            lane_q: vec![[0.0; LANES]; n],
+            lane_qd: vec![[0.0; LANES]; n],
+            lane_qdd: vec![[0.0; LANES]; n],
+            lane_tau: vec![[0.0; LANES]; n],
             out: SampleOutput {
                 tau: vec![0.0; n],
                 tau_motor: vec![0.0; n],
@@ -282,11 +297,77 @@ impl EnergyWorkspace {
         if self.failure.is_some() {
             return;
         }
-        let o = &mut self.out;
-        if let Err(e) = rnea(model, &mut self.data, q, qd, qdd, &mut o.tau) {
+        if let Err(e) = rnea(model, &mut self.data, q, qd, qdd, &mut self.out.tau) {
             self.failure = Some(Failure::Shape(e.to_string()));
             return;
         }
+        self.integrate(power, t, qd, qdd);
+    }
+
+    /// Pushes samples `0..count` in order, `sample(k)` giving sample `k`'s time, `q`, `qd` and
+    /// `qdd`, and calls `each(k, &self.out)` after each: the same results as [`Self::push`] sample
+    /// by sample, bit for bit, with the inverse dynamics of [`LANES`] samples evaluated at once
+    /// ([`rnea_lanes`]). Stops at the first failure (whose sample `each` does not see).
+    pub fn push_samples<'a>(
+        &mut self,
+        model: &DynamicsModel,
+        power: &PowerModel,
+        count: usize,
+        mut sample: impl FnMut(usize) -> Sample<'a>,
+        mut each: impl FnMut(usize, &SampleOutput),
+    ) {
+        let n = model.dof();
+        let mut start = 0;
+        while start < count && self.failure.is_none() {
+            let width = LANES.min(count - start);
+            let mut batch = [(0.0, &[][..], &[][..], &[][..]); LANES];
+            let mut fits = self.lane_tau.len() == n;
+            for (l, b) in batch.iter_mut().enumerate().take(width) {
+                *b = sample(start + l);
+                let (_, q, qd, qdd) = *b;
+                fits &= q.len() == n && qd.len() == n && qdd.len() == n;
+                for i in 0..n.min(q.len()).min(qd.len()).min(qdd.len()) {
+                    self.lane_q[i][l] = q[i];
+                    self.lane_qd[i][l] = qd[i];
+                    self.lane_qdd[i][l] = qdd[i];
+                }
+            }
+            // The lanes past `width` keep the values of an earlier batch (finite or not, their
+            // torques are not used).
+            let lanes_done = fits
+                && rnea_lanes(
+                    model,
+                    &mut self.lanes,
+                    &self.lane_q,
+                    &self.lane_qd,
+                    &self.lane_qdd,
+                    &mut self.lane_tau,
+                )
+                .is_ok();
+            for (l, &(t, q, qd, qdd)) in batch.iter().enumerate().take(width) {
+                if lanes_done {
+                    for (tau, lane) in self.out.tau.iter_mut().zip(&self.lane_tau) {
+                        *tau = lane[l];
+                    }
+                    self.integrate(power, t, qd, qdd);
+                } else {
+                    // A slice of the wrong length: the scalar path names it.
+                    self.push(model, power, t, q, qd, qdd);
+                }
+                if self.failure.is_some() {
+                    return;
+                }
+                each(start + l, &self.out);
+            }
+            start += width;
+        }
+    }
+
+    /// The rest of [`Self::push`] once `self.out.tau` holds the sample's joint torques: the drive
+    /// model, the integrals, the peaks and the check for non-finite values.
+    #[inline]
+    fn integrate(&mut self, power: &PowerModel, t: f64, qd: &[f64], qdd: &[f64]) {
+        let o = &mut self.out;
         o.p_total = power.axis_power(&o.tau, qd, qdd, &mut o.tau_motor, &mut o.p_axis);
         self.peak_p = self.peak_p.max(o.p_total);
         let n = o.tau.len();
@@ -471,13 +552,15 @@ pub fn trajectory_energy(
 ) -> Result<EnergySummary, crate::DynamicsError> {
     traj.check_shape(model.dof())?;
     let mut ws = EnergyWorkspace::new(model);
-    for k in 0..traj.len() {
-        let (q, qd, qdd) = traj.sample(k);
-        ws.push(model, power, traj.t[k], q, qd, qdd);
-        if let Some(e) = ws.failure() {
-            return Err(e);
-        }
-        each(k, &ws.out);
-    }
+    ws.push_samples(
+        model,
+        power,
+        traj.len(),
+        |k| {
+            let (q, qd, qdd) = traj.sample(k);
+            (traj.t[k], q, qd, qdd)
+        },
+        &mut each,
+    );
     ws.summary(power)
 }

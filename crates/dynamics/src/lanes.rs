@@ -77,19 +77,31 @@ fn add3(a: &V3, b: &V3) -> V3 {
 /// `a × b` in nalgebra's order of operations.
 #[inline(always)]
 fn cross(a: &V3, b: &V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// `a × p` for a constant `p`.
 #[inline(always)]
 fn cross_const(a: &V3, p: &Vector3<f64>) -> V3 {
-    [a[1] * p.z - a[2] * p.y, a[2] * p.x - a[0] * p.z, a[0] * p.y - a[1] * p.x]
+    [
+        a[1] * p.z - a[2] * p.y,
+        a[2] * p.x - a[0] * p.z,
+        a[0] * p.y - a[1] * p.x,
+    ]
 }
 
 /// `p × b` for a constant `p`.
 #[inline(always)]
 fn const_cross(p: &Vector3<f64>, b: &V3) -> V3 {
-    [b[2] * p.y - b[1] * p.z, b[0] * p.z - b[2] * p.x, b[1] * p.x - b[0] * p.y]
+    [
+        b[2] * p.y - b[1] * p.z,
+        b[0] * p.z - b[2] * p.x,
+        b[1] * p.x - b[0] * p.y,
+    ]
 }
 
 /// `m v` in nalgebra's order (`gemv`: column 0 times `v.x`, plus column 1 times `v.y`, plus column
@@ -146,7 +158,11 @@ fn forward_principal<const A: usize>(
     qdd: Lane,
 ) -> LaneMotion {
     let (j, l) = ((A + 1) % 3, (A + 2) % 3);
-    let a = rotate_back::<A>(s, c, &add3(&add3(a0, &cross_const(dw0, p)), &cross(w0, &cross_const(w0, p))));
+    let a = rotate_back::<A>(
+        s,
+        c,
+        &add3(&add3(a0, &cross_const(dw0, p)), &cross(w0, &cross_const(w0, p))),
+    );
     let w_in = rotate_back::<A>(s, c, w0);
     let dw_in = rotate_back::<A>(s, c, dw0);
     let mut w = w_in;
@@ -242,6 +258,58 @@ pub fn rnea_lanes(
             ),
         ],
     )?;
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, just checked.
+        unsafe { lanes_avx(model, data, q, qd, qdd, tau) };
+        return Ok(());
+    }
+    lanes_portable(model, data, q, qd, qdd, tau);
+    Ok(())
+}
+
+/// [`lanes`] compiled for AVX: a lane array is one 256-bit register and each lane operation one
+/// instruction. AVX's packed arithmetic rounds as SSE2's does (IEEE 754, the same MXCSR), and
+/// without the `fma` feature nothing can be fused, so the results are the portable path's bits.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn lanes_avx(
+    model: &DynamicsModel,
+    data: &mut LaneData,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) {
+    lanes(model, data, q, qd, qdd, tau)
+}
+
+/// [`lanes`] for the compilation target's baseline instructions (SSE2 on x86-64).
+fn lanes_portable(
+    model: &DynamicsModel,
+    data: &mut LaneData,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) {
+    lanes(model, data, q, qd, qdd, tau)
+}
+
+/// The forward and backward passes of [`rnea_lanes`], its slices checked.
+#[inline(always)]
+fn lanes(
+    model: &DynamicsModel,
+    data: &mut LaneData,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) {
+    let n = model.dof();
     let g = -model.gravity_in_base;
     let mut parent: LaneMotion = (
         [Lane::splat(0.0); 3],
@@ -257,7 +325,8 @@ pub fn rnea_lanes(
             for l in 0..LANES {
                 let x = model.chain.joint_transform(k, q[k - 1][l]);
                 let parent_l: Motion = (lane(&parent.0, l), lane(&parent.1, l), lane(&parent.2, l));
-                let (w, dw, a) = forward_general(&x.rotation, &x.translation, kind, z, &parent_l, qd_k.0[l], qdd_k.0[l]);
+                let (w, dw, a) =
+                    forward_general(&x.rotation, &x.translation, kind, z, &parent_l, qd_k.0[l], qdd_k.0[l]);
                 set_lane(&mut m.0, l, &w);
                 set_lane(&mut m.1, l, &dw);
                 set_lane(&mut m.2, l, &a);
@@ -298,7 +367,10 @@ pub fn rnea_lanes(
         };
         let a_com = add3(&add3(a, &cross_const(dw, &b.com)), &cross(w, &cross_const(w, &b.com)));
         let mut f = [a_com[0] * b.mass, a_com[1] * b.mass, a_com[2] * b.mass];
-        let mut nn = add3(&add3(&inertia_times(dw), &cross(w, &inertia_times(w))), &const_cross(&b.com, &f));
+        let mut nn = add3(
+            &add3(&inertia_times(dw), &cross(w, &inertia_times(w))),
+            &const_cross(&b.com, &f),
+        );
         if k < n {
             let f_c = model.lanes_to_parent(data, k + 1, &f_child);
             f = add3(&f, &f_c);
@@ -325,7 +397,6 @@ pub fn rnea_lanes(
         f_child = f;
         n_child = nn;
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -367,13 +438,26 @@ mod tests {
                     // Rounds 0 mod 5 at rest (gravity only), 1 mod 5 with a third of the values zero.
                     let at_rest = round % 5 == 0 && i >= n;
                     let zero = round % 5 == 1 && rng.random_range(0..3) == 0;
-                    *x = if at_rest || zero { 0.0 } else { rng.random_range(-3.0..3.0) };
+                    *x = if at_rest || zero {
+                        0.0
+                    } else {
+                        rng.random_range(-3.0..3.0)
+                    };
                 }
             }
             let (q, rest) = state.split_at(n);
             let (qd, qdd) = rest.split_at(n);
             let mut tau = vec![[0.0; LANES]; n];
             rnea_lanes(model, &mut lanes, q, qd, qdd, &mut tau).unwrap();
+            // The baseline-instruction code too (`rnea_lanes` takes the AVX one where the CPU has it).
+            let mut tau_portable = vec![[0.0; LANES]; n];
+            lanes_portable(model, &mut lanes, q, qd, qdd, &mut tau_portable);
+            let lane_bits = |v: &[LaneValues]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u64>>();
+            assert_eq!(
+                lane_bits(&tau),
+                lane_bits(&tau_portable),
+                "at q {q:?} qd {qd:?} qdd {qdd:?}"
+            );
             for l in 0..LANES {
                 let pick = |v: &[LaneValues]| v.iter().map(|x| x[l]).collect::<Vec<f64>>();
                 let (ql, qdl, qddl) = (pick(q), pick(qd), pick(qdd));

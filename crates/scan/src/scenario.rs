@@ -633,19 +633,25 @@ impl Scenario {
         })
     }
 
-    /// Integrates the energy of the timed path in `ws.motion`; `each` sees every sample. A NaN or
-    /// infinity anywhere in the physics is the error, never a summary.
+    /// Integrates the energy of the timed path in `ws.motion`; `each` sees every sample up to the
+    /// first failure. A NaN or infinity anywhere in the physics is the error, never a summary.
     pub fn energy(
         &self,
         ws: &mut Workspace,
         mut each: impl FnMut(usize, &MotionWorkspace, &SampleOutput),
     ) -> Result<EnergySummary, DynamicsError> {
         ws.energy.reset();
-        for k in 0..ws.motion.samples() {
-            let (q, qd, qdd) = ws.motion.sample(k);
-            ws.energy.push(&self.dynamics, &self.power, ws.motion.t[k], q, qd, qdd);
-            each(k, &ws.motion, &ws.energy.out);
-        }
+        let motion = &ws.motion;
+        ws.energy.push_samples(
+            &self.dynamics,
+            &self.power,
+            motion.samples(),
+            |k| {
+                let (q, qd, qdd) = motion.sample(k);
+                (motion.t[k], q, qd, qdd)
+            },
+            |k, out| each(k, motion, out),
+        );
         ws.energy.summary(&self.power)
     }
 }
