@@ -18,6 +18,7 @@
 //! The total at each instant follows the regeneration policy ([`Regen`]). Without drive data the
 //! model is the rigid-body mechanical power `τ qd` per axis, and says so.
 
+use crate::lanes::{LaneValues, LANES};
 use ps_model::Drives;
 
 /// What happens to power that braking axes return.
@@ -306,6 +307,58 @@ impl PowerModel {
             }
         }
         self.total(p_axis)
+    }
+
+    /// [`Self::axis_power`]'s motor torques and axis powers of [`LANES`] samples at once
+    /// (joint-major: `tau[i][l]` is joint `i` at sample `l`), the same operations per lane and so
+    /// the same bits; the total is left to [`Self::total`] per sample. `false`, with nothing
+    /// written, where this form does not apply: without drive data, with a joint coupling, or
+    /// with a drive count other than the joint count.
+    pub(crate) fn axis_power_lanes(
+        &self,
+        tau: &[LaneValues],
+        qd: &[LaneValues],
+        qdd: &[LaneValues],
+        tau_motor: &mut [LaneValues],
+        p_axis: &mut [LaneValues],
+    ) -> bool {
+        let Some(axes) = &self.axes else {
+            return false;
+        };
+        // One drive per joint (the loader's rule; a hand-built model may differ): then every
+        // output is written, as in `axis_power`.
+        if self.coupling.is_some()
+            || [qd.len(), qdd.len(), tau_motor.len(), p_axis.len()] != [tau.len(); 4]
+            || axes.len() != tau.len()
+        {
+            return false;
+        }
+        let inv_s = 1.0 / self.smoothing_rad_s;
+        for (i, a) in axes.iter().enumerate() {
+            let (tau_i, qd_i, qdd_i) = (&tau[i], &qd[i], &qdd[i]);
+            let w: LaneValues = std::array::from_fn(|l| a.ratio * qd_i[l]);
+            // Lane by lane: a branch and, below saturation, a libm call.
+            let sgn_w: LaneValues = std::array::from_fn(|l| smoothed_sign(w[l] * inv_s));
+            // `friction_torque`'s level, its match taken once per axis rather than per lane.
+            let level: LaneValues = match a.stribeck {
+                None => [a.coulomb; LANES],
+                Some((excess, inv_speed)) => std::array::from_fn(|l| {
+                    let x = w[l] * inv_speed;
+                    a.coulomb + excess * (-x * x).exp()
+                }),
+            };
+            let tm: LaneValues = std::array::from_fn(|l| {
+                let drive = 0.5 * (1.0 + tau_i[l].signum() * sgn_w[l]);
+                let load = tau_i[l] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
+                load + a.rotor_inertia_ratio * qdd_i[l] + (level[l] * sgn_w[l] + a.viscous * w[l])
+            });
+            tau_motor[i] = tm;
+            p_axis[i] = std::array::from_fn(|l| {
+                let current = tm[l] / a.kt;
+                tm[l] * w[l] + a.three_phase_resistance * current * current + a.drive_loss
+            });
+        }
+        true
     }
 
     /// Width of the `tanh` smoothing of the friction and gear-direction signs (motor side, rad/s).

@@ -77,6 +77,33 @@ pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2:
         d2[..n * d].iter_mut().for_each(|v| *v = 0.0);
         return;
     }
+    // Six joints (every bundled robot) get a copy of the loop with the row length known, which
+    // the compiler unrolls and packs two values per instruction: the same operations per value.
+    if d == SIX_JOINTS {
+        interior_differences(x, y, SIX_JOINTS, d1, d2);
+    } else {
+        interior_differences(x, y, d, d1, d2);
+    }
+    // Ends: derivative of the parabola through the first (last) three points.
+    for (k, k1, k2) in [(0, 1, 2), (n - 1, n - 2, n - 3)] {
+        let (t0, t1, t2) = (x[k], x[k1], x[k2]);
+        let l0 = (2.0 * t0 - t1 - t2) / ((t0 - t1) * (t0 - t2));
+        let l1 = (t0 - t2) / ((t1 - t0) * (t1 - t2));
+        let l2 = (t0 - t1) / ((t2 - t0) * (t2 - t1));
+        for i in 0..d {
+            d1[k * d + i] = y[k * d + i] * l0 + y[k1 * d + i] * l1 + y[k2 * d + i] * l2;
+            d2[k * d + i] = d2[k1 * d + i];
+        }
+    }
+}
+
+/// The row length [`central_differences`] specialises for.
+const SIX_JOINTS: usize = 6;
+
+/// The interior rows of [`central_differences`] (`x.len() >= 3`, `d > 0`).
+#[inline(always)]
+fn interior_differences(x: &[f64], y: &[f64], d: usize, d1: &mut [f64], d2: &mut [f64]) {
+    let n = x.len();
     // Row slices rather than `k * d + i` indexing: no index arithmetic or bounds check per value.
     let rows = y[..n * d].chunks_exact(d);
     let interior = rows
@@ -93,17 +120,6 @@ pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2:
             let (sm, sp) = ((b - a) / hm, (c - b) / hp);
             *v1 = (sm * hp + sp * hm) / h;
             *v2 = 2.0 * (sp - sm) / h;
-        }
-    }
-    // Ends: derivative of the parabola through the first (last) three points.
-    for (k, k1, k2) in [(0, 1, 2), (n - 1, n - 2, n - 3)] {
-        let (t0, t1, t2) = (x[k], x[k1], x[k2]);
-        let l0 = (2.0 * t0 - t1 - t2) / ((t0 - t1) * (t0 - t2));
-        let l1 = (t0 - t2) / ((t1 - t0) * (t1 - t2));
-        let l2 = (t0 - t1) / ((t2 - t0) * (t2 - t1));
-        for i in 0..d {
-            d1[k * d + i] = y[k * d + i] * l0 + y[k1 * d + i] * l1 + y[k2 * d + i] * l2;
-            d2[k * d + i] = d2[k1 * d + i];
         }
     }
 }
@@ -198,6 +214,8 @@ pub struct EnergyWorkspace {
     lane_qd: Vec<LaneValues>,
     lane_qdd: Vec<LaneValues>,
     lane_tau: Vec<LaneValues>,
+    lane_tau_motor: Vec<LaneValues>,
+    lane_p_axis: Vec<LaneValues>,
     pub out: SampleOutput,
     prev_t: f64,
     prev_p_total: f64,
@@ -246,6 +264,8 @@ impl EnergyWorkspace {
             lane_qd: vec![[0.0; LANES]; n],
             lane_qdd: vec![[0.0; LANES]; n],
             lane_tau: vec![[0.0; LANES]; n],
+            lane_tau_motor: vec![[0.0; LANES]; n],
+            lane_p_axis: vec![[0.0; LANES]; n],
             out: SampleOutput {
                 tau: vec![0.0; n],
                 tau_motor: vec![0.0; n],
@@ -321,15 +341,16 @@ impl EnergyWorkspace {
         while start < count && self.failure.is_none() {
             let width = LANES.min(count - start);
             let mut batch = [(0.0, &[][..], &[][..], &[][..]); LANES];
-            let mut fits = self.lane_tau.len() == n;
+            let mut fits = self.lane_tau.len() == n && self.out.tau.len() == n;
             for (l, b) in batch.iter_mut().enumerate().take(width) {
                 *b = sample(start + l);
                 let (_, q, qd, qdd) = *b;
                 fits &= q.len() == n && qd.len() == n && qdd.len() == n;
-                for i in 0..n.min(q.len()).min(qd.len()).min(qdd.len()) {
-                    self.lane_q[i][l] = q[i];
-                    self.lane_qd[i][l] = qd[i];
-                    self.lane_qdd[i][l] = qdd[i];
+                if fits {
+                    let lanes = self.lane_q.iter_mut().zip(&mut self.lane_qd).zip(&mut self.lane_qdd);
+                    for (((lq, lqd), lqdd), ((q, qd), qdd)) in lanes.zip(q.iter().zip(qd).zip(qdd)) {
+                        (lq[l], lqd[l], lqdd[l]) = (*q, *qd, *qdd);
+                    }
                 }
             }
             // The lanes past `width` keep the values of an earlier batch (finite or not, their
@@ -344,8 +365,25 @@ impl EnergyWorkspace {
                     &mut self.lane_tau,
                 )
                 .is_ok();
+            let drives_done = lanes_done
+                && power.axis_power_lanes(
+                    &self.lane_tau,
+                    &self.lane_qd,
+                    &self.lane_qdd,
+                    &mut self.lane_tau_motor,
+                    &mut self.lane_p_axis,
+                );
             for (l, &(t, q, qd, qdd)) in batch.iter().enumerate().take(width) {
-                if lanes_done {
+                if drives_done {
+                    let o = &mut self.out;
+                    let lanes = self.lane_tau.iter().zip(&self.lane_tau_motor).zip(&self.lane_p_axis);
+                    let outs = o.tau.iter_mut().zip(o.tau_motor.iter_mut()).zip(o.p_axis.iter_mut());
+                    for (((tau, tm), p), ((lt, ltm), lp)) in outs.zip(lanes) {
+                        (*tau, *tm, *p) = (lt[l], ltm[l], lp[l]);
+                    }
+                    o.p_total = power.total(&o.p_axis);
+                    self.accumulate(power, t);
+                } else if lanes_done {
                     for (tau, lane) in self.out.tau.iter_mut().zip(&self.lane_tau) {
                         *tau = lane[l];
                     }
@@ -369,6 +407,13 @@ impl EnergyWorkspace {
     fn integrate(&mut self, power: &PowerModel, t: f64, qd: &[f64], qdd: &[f64]) {
         let o = &mut self.out;
         o.p_total = power.axis_power(&o.tau, qd, qdd, &mut o.tau_motor, &mut o.p_axis);
+        self.accumulate(power, t);
+    }
+
+    /// The rest of [`Self::integrate`] once `self.out` holds the sample's torques and powers.
+    #[inline]
+    fn accumulate(&mut self, power: &PowerModel, t: f64) {
+        let o = &mut self.out;
         self.peak_p = self.peak_p.max(o.p_total);
         let n = o.tau.len();
         // The trapezoid's half step; 0 at the first sample, whose integrals stay 0.
@@ -563,4 +608,43 @@ pub fn trajectory_energy(
         &mut each,
     );
     ws.summary(power)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    #[test]
+    fn six_columns_differentiate_as_each_column_alone_bit_for_bit() {
+        // The six-column loop is its own copy: each of its columns against the one-column loop.
+        let mut rng = SmallRng::seed_from_u64(6);
+        let mut x = vec![0.0];
+        for _ in 1..300 {
+            x.push(x.last().unwrap() + rng.random_range(0.001..0.005));
+        }
+        let n = x.len();
+        for d in [SIX_JOINTS, 5, 7] {
+            let y: Vec<f64> = (0..n * d).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let (mut d1, mut d2) = (vec![0.0; n * d], vec![0.0; n * d]);
+            central_differences(&x, &y, d, &mut d1, &mut d2);
+            for i in 0..d {
+                let column: Vec<f64> = (0..n).map(|k| y[k * d + i]).collect();
+                let (mut c1, mut c2) = (vec![0.0; n], vec![0.0; n]);
+                central_differences(&x, &column, 1, &mut c1, &mut c2);
+                for k in 0..n {
+                    assert_eq!(
+                        d1[k * d + i].to_bits(),
+                        c1[k].to_bits(),
+                        "d1 column {i} of {d}, row {k}"
+                    );
+                    assert_eq!(
+                        d2[k * d + i].to_bits(),
+                        c2[k].to_bits(),
+                        "d2 column {i} of {d}, row {k}"
+                    );
+                }
+            }
+        }
+    }
 }
