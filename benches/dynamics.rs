@@ -1,8 +1,9 @@
-//! RNEA per call and the energy of a 1,000-sample trajectory on the bundled robot.
+//! RNEA per call (one sample, and four at once through `rnea_lanes`) and the energy of a
+//! 1,000-sample trajectory on the bundled robot (sample by sample, and batched).
 //! Run: cargo bench --bench dynamics
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use ps_dynamics::{rnea, DynamicsModel, EnergyWorkspace, PowerModel, Regen};
+use ps_dynamics::{rnea, rnea_lanes, DynamicsModel, EnergyWorkspace, LaneValues, PowerModel, Regen, LANES};
 use ps_model::{load_urdf, Drives, Tool, UrdfOptions};
 use rand::{rngs::SmallRng, Rng, SeedableRng};
 use std::hint::black_box;
@@ -35,6 +36,30 @@ fn bench(c: &mut Criterion) {
             black_box(tau[0])
         })
     });
+    // The same states, LANES at a time, joint-major; one iteration is LANES samples.
+    let batches: Vec<Vec<LaneValues>> = states
+        .chunks_exact(LANES)
+        .map(|b| (0..18).map(|i| std::array::from_fn(|l| b[l][i])).collect())
+        .collect();
+    let mut lanes = model.new_lane_data();
+    let mut tau_lanes = [[0.0; LANES]; 6];
+    let mut j = 0;
+    c.bench_function("rnea_lanes (4 samples)", |b| {
+        b.iter(|| {
+            j = (j + 1) % batches.len();
+            let s = &batches[j];
+            rnea_lanes(
+                &model,
+                &mut lanes,
+                black_box(&s[0..6]),
+                black_box(&s[6..12]),
+                black_box(&s[12..18]),
+                &mut tau_lanes,
+            )
+            .unwrap();
+            black_box(tau_lanes[0][0])
+        })
+    });
     let power = PowerModel::new(Some(&drives), Regen::DcBus);
     let mut ws = EnergyWorkspace::new(&model);
     c.bench_function("energy_1000_samples", |b| {
@@ -43,6 +68,22 @@ fn bench(c: &mut Criterion) {
             for (k, s) in states.iter().take(1000).enumerate() {
                 ws.push(&model, &power, k as f64 * 0.004, &s[0..6], &s[6..12], &s[12..18]);
             }
+            black_box(ws.energy_j(&power))
+        })
+    });
+    c.bench_function("energy_1000_samples_batched", |b| {
+        b.iter(|| {
+            ws.reset();
+            ws.push_samples(
+                &model,
+                &power,
+                1000,
+                |k| {
+                    let s = &states[k];
+                    (k as f64 * 0.004, &s[0..6], &s[6..12], &s[12..18])
+                },
+                |_, _| {},
+            );
             black_box(ws.energy_j(&power))
         })
     });

@@ -322,8 +322,8 @@ fn lanes(
         let motion = if frame == JointFrame::General {
             let (kind, z) = (model.kinds[k - 1], &model.axes[k - 1]);
             let mut m = parent;
-            for l in 0..LANES {
-                let x = model.chain.joint_transform(k, q[k - 1][l]);
+            for (l, &q_l) in q[k - 1].iter().enumerate() {
+                let x = model.chain.joint_transform(k, q_l);
                 let parent_l: Motion = (lane(&parent.0, l), lane(&parent.1, l), lane(&parent.2, l));
                 let (w, dw, a) =
                     forward_general(&x.rotation, &x.translation, kind, z, &parent_l, qd_k.0[l], qdd_k.0[l]);
@@ -335,8 +335,8 @@ fn lanes(
             m
         } else {
             let (mut s, mut c) = (Lane::default(), Lane::default());
-            for l in 0..LANES {
-                (s.0[l], c.0[l]) = q[k - 1][l].sin_cos();
+            for (l, q_l) in q[k - 1].iter().enumerate() {
+                (s.0[l], c.0[l]) = q_l.sin_cos();
             }
             data.sin_cos[k - 1] = (s, c);
             let p = &model.chain.joints[k - 1].origin.translation;
