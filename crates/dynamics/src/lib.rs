@@ -1,5 +1,5 @@
 //! Dynamics for placement-scan: recursive Newton-Euler inverse dynamics, gravity torques and the
-//! mass matrix ([`rnea`]), the drive and power model ([`drive`]), and the energy of a joint
+//! mass matrix ([`rnea`]; [`lanes`] evaluates it for four samples at once), the drive and power model ([`drive`]), and the energy of a joint
 //! trajectory ([`energy`]).
 //!
 //! Frames and units: joint torques are about the joint axes (N·m), gravity is a vector in the
@@ -17,7 +17,7 @@ pub use aba::{aba, AbaData};
 pub use drive::{AxisCoefficients, DcLinkCycle, PowerModel, Regen};
 pub use energy::{
     central_differences, trajectory_energy, EnergyQuantity, EnergySummary, EnergyWorkspace, JointTrajectory,
-    NonFiniteEnergy, SampleOutput,
+    NonFiniteEnergy, Sample, SampleOutput,
 };
 pub use lanes::{rnea_lanes, LaneData, LaneValues, LANES};
 pub use rnea::{
