@@ -44,7 +44,7 @@ fn bench(c: &mut Criterion) {
     let mut lanes = model.new_lane_data();
     let mut tau_lanes = [[0.0; LANES]; 6];
     let mut j = 0;
-    c.bench_function("rnea_lanes (4 samples)", |b| {
+    c.bench_function("rnea_lanes (LANES samples)", |b| {
         b.iter(|| {
             j = (j + 1) % batches.len();
             let s = &batches[j];

@@ -15,9 +15,10 @@ use nalgebra::{Matrix3, Vector3};
 use ps_model::{JointKind, Pose};
 use std::ops::{Add, Mul, Sub};
 
-/// Samples evaluated together: two packed SSE2 operations per lane operation on x86-64, enough to
-/// spread the per-joint bookkeeping without running out of vector registers.
-pub const LANES: usize = 4;
+/// Samples evaluated together: a lane quantity is two AVX registers (four SSE2 ones). Measured
+/// (callgrind, the 100 mm scan): eight lanes take 2.6 % fewer instructions of the whole scan than
+/// four, the per-joint bookkeeping and the libm calls' set-up spread over more samples.
+pub const LANES: usize = 8;
 
 /// One value per lane.
 pub type LaneValues = [f64; LANES];
@@ -268,8 +269,8 @@ pub fn rnea_lanes(
     Ok(())
 }
 
-/// [`lanes`] compiled for AVX: a lane array is one 256-bit register and each lane operation one
-/// instruction. AVX's packed arithmetic rounds as SSE2's does (IEEE 754, the same MXCSR), and
+/// [`lanes`] compiled for AVX: a lane array is two 256-bit registers and each lane operation two
+/// instructions. AVX's packed arithmetic rounds as SSE2's does (IEEE 754, the same MXCSR), and
 /// without the `fma` feature nothing can be fused, so the results are the portable path's bits.
 ///
 /// # Safety

@@ -89,8 +89,8 @@ fn batched_samples_give_the_bits_of_one_sample_at_a_time() {
     let model = DynamicsModel::new(&robot, Some(&Tool::bundled_default()));
     for regen in [Regen::DcBus, Regen::None, Regen::Full] {
         for power in [PowerModel::new(Some(&drives), regen), PowerModel::new(None, regen)] {
-            // Lengths around the lane count: partial batches at the end.
-            for n in [0, 1, 3, 4, 5, 8, 11, 250] {
+            // Lengths around the lane count (`LANES`): partial batches at the end.
+            for n in [0, 1, 3, 4, 5, 7, 8, 9, 11, 16, 17, 250] {
                 let tr = random_trajectory(n, n as u64);
                 let expected = one_by_one(&model, &power, &tr);
                 assert_eq!(expected.samples.len(), n);
@@ -106,7 +106,7 @@ fn the_first_failing_sample_is_the_same_error_and_ends_the_samples() {
     let (robot, drives) = bundled();
     let model = DynamicsModel::new(&robot, None);
     let power = PowerModel::new(Some(&drives), Regen::DcBus);
-    // A NaN velocity inside a batch (sample 6 of lanes 4-7), then an infinite one after it.
+    // A NaN velocity inside a batch (sample 6; batches of LANES samples), then an infinite one after it.
     let mut tr = random_trajectory(20, 5);
     tr.qd[6 * 6 + 2] = f64::NAN;
     tr.qd[9 * 6 + 1] = f64::INFINITY;
