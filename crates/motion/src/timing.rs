@@ -1660,14 +1660,20 @@ mod tests {
             };
             let dq: Vec<f64> = (0..dof).map(|_| pick(20.0)).collect();
             let ddq: Vec<f64> = (0..dof).map(|_| pick(400.0)).collect();
-            let acc: Vec<f64> = (0..dof).map(|_| if next() < 0.02 { 0.0 } else { next() * 30.0 }).collect();
+            let acc: Vec<f64> = (0..dof)
+                .map(|_| if next() < 0.02 { 0.0 } else { next() * 30.0 })
+                .collect();
             let x = if next() < 0.05 { 0.0 } else { next() * 4.0 };
             let tcp = 30.0 * next();
             let bounds = (-tcp, tcp);
             let want = narrow_loop(bounds, &dq, &ddq, x, &acc, 0.98);
             let got = joint_accel_bounds(bounds, &dq, &ddq, x, &acc, 0.98);
             let bits = |b: Option<(f64, f64)>| b.map(|(l, h)| (l.to_bits(), h.to_bits()));
-            assert_eq!(bits(got), bits(want), "case {case}: dq {dq:?} ddq {ddq:?} acc {acc:?} x {x}");
+            assert_eq!(
+                bits(got),
+                bits(want),
+                "case {case}: dq {dq:?} ddq {ddq:?} acc {acc:?} x {x}"
+            );
             kinds[match want {
                 None => 0,
                 Some((l, h)) if l > h => 1,
