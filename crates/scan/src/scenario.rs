@@ -157,7 +157,7 @@ pub struct Workspace {
 /// Controller samples per block of the collision sweep ([`Scenario::collision_along`]): each
 /// block is first checked once, at its centre sample with every body inflated by how far it can
 /// move within the block; only a block that check cannot clear is split in halves.
-const COLLISION_BLOCK_SAMPLES: usize = 32;
+const COLLISION_BLOCK_SAMPLES: usize = 16;
 
 /// Blocks of at most this many samples are checked sample by sample (splitting further costs
 /// more than it saves).
