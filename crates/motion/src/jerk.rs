@@ -293,6 +293,7 @@ pub fn max_node_jerk(s: &[f64], x: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
 
     /// The sweeps' bisection before it took two levels per step: one level at a time.
     fn bisect_one_level(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> f64 {
@@ -312,13 +313,9 @@ mod tests {
     /// equation) and irregular ones (not monotone, where any misstep would show).
     #[test]
     fn two_level_bisection_is_the_one_level_bisection() {
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        // Seeded, so the cases are the same every run.
+        let mut rng = SmallRng::seed_from_u64(0x9e37_79b9_7f4a_7c15);
+        let mut uniform = move || rng.random::<f64>();
         for case in 0..20_000 {
             let (a, b) = (uniform() * 20.0 - 10.0, uniform() * 20.0 - 10.0);
             let steps = case % 11;

@@ -1618,6 +1618,7 @@ impl<'a> MotionPlanner<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
 
     /// The loop of [`narrow`]s that [`joint_accel_bounds`] replaces, early exit and all.
     fn narrow_loop(
@@ -1638,14 +1639,9 @@ mod tests {
 
     #[test]
     fn joint_accel_bounds_gives_the_bits_of_the_narrow_loop() {
-        // A small deterministic generator (xorshift), so the cases are the same every run.
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        // Seeded, so the cases are the same every run.
+        let mut rng = SmallRng::seed_from_u64(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng.random::<f64>();
         let mut kinds = [0usize; 3];
         for case in 0..200_000 {
             let dof = 1 + case % 7;
