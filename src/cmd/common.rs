@@ -163,10 +163,6 @@ pub fn load_payload_setup(robot: &RobotArgs, payload: &PayloadArgs) -> Result<Ro
     Ok(setup)
 }
 
-/// Finest `--path-step` (m): 0.1 mm, five times the 20 µm pose repeatability of the IRB 1600
-/// (ISO 9283 RP, data sheet), the floor of the scan grid too (`crates/scan/src/grid.rs`).
-const MIN_PATH_STEP_M: f64 = 1e-4;
-
 /// The path and how it is timed.
 #[derive(Args, Debug, Clone)]
 pub struct MotionArgs {
@@ -221,7 +217,7 @@ impl MotionArgs {
         let path_step_m = match &self.path_step {
             None => ps_motion::DEFAULT_PATH_STEP_M,
             Some(text) => match crate::units::parse_length_m(text, 1.0) {
-                Ok(step) if (MIN_PATH_STEP_M..=ps_motion::DEFAULT_PATH_STEP_M).contains(&step) => step,
+                Ok(step) if (ps_motion::MIN_PATH_STEP_M..=ps_motion::DEFAULT_PATH_STEP_M).contains(&step) => step,
                 Ok(_) => {
                     return Err(CliError::usage(format!(
                         "--path-step {text}: give a step from 0.1mm (finer is below the robot's precision) to 4mm (coarser grids are not verified to keep the joint limits), e.g. 1mm"

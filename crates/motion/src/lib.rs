@@ -19,7 +19,7 @@ pub use path::{MoveKind, PathSpec, Speed, Target, Zone};
 pub use timing::{
     estimate_samples_per_cycle, JointLimits, MotionOptions, MotionPlanner, MotionWorkspace, PathFailure, SpeedPolicy,
     TorqueLimits, CONTROLLER_TCP_ACCELERATION_CAP_M_S2, DEFAULT_JOINT_STEP_PER_M_RAD, DEFAULT_MAX_SAMPLES_PER_CYCLE,
-    DEFAULT_PATH_STEP_M, DEFAULT_TCP_JERK_M_S3,
+    DEFAULT_PATH_STEP_M, DEFAULT_TCP_JERK_M_S3, MIN_PATH_STEP_M,
 };
 
 use nalgebra::{Matrix3, Vector3};

@@ -399,6 +399,12 @@ fn refine_blends(
 /// less CPU than 2 mm; zone blends get finer nodes ([`BLEND_INTERVALS`]) (README, "Motion timing").
 pub const DEFAULT_PATH_STEP_M: f64 = 0.004;
 
+/// Finest timing-grid step worth asking for (m): 0.1 mm, five times the 20 µm pose repeatability
+/// of the IRB 1600 (ISO 9283 RP, data sheet), the floor of the scan grid too
+/// (`crates/scan/src/grid.rs`). With [`DEFAULT_PATH_STEP_M`] as the coarsest verified step, the
+/// range a front end (the CLI's `--path-step`) offers; the library itself takes any positive step.
+pub const MIN_PATH_STEP_M: f64 = 1e-4;
+
 /// Default configuration-jump threshold per metre of path (rad/m): a joint turning faster than this
 /// along the path between two grid nodes has jumped to another IK branch (0.5 rad per 4 mm step,
 /// a rate so that any grid step keeps the same placements; a branch change is a jump of the order
