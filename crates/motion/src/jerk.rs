@@ -27,8 +27,9 @@
 //! than the bound needs.
 
 /// Bisection steps of the sweeps' solve for the acceleration that meets the jerk bound with the
-/// segment time it creates (the bracket shrinks to 1/256: the ramp is at most 0.4 % of one
-/// node's acceleration step below the bound).
+/// segment time it creates, counted from a bracket as wide as the node's acceleration step: the
+/// ramp ends at most 1/256 (0.4 %) of that step below the bound ([`sweep_bisections`] adds the
+/// steps a wider bracket needs).
 const SWEEP_BISECTIONS: usize = 8;
 
 /// Reusable buffers of [`concave_pass`] (no allocation once warm).
@@ -126,6 +127,49 @@ fn bisect(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) 
     ok
 }
 
+/// Most arithmetic halvings of a sweep's bracket ([`sweep_bisections`]): past 52 an `f64`
+/// bracket cannot shrink further relative to its ends.
+const MAX_SWEEP_BISECTIONS: usize = 52;
+
+/// Halvings that shrink a bracket of `width` to `1/2^SWEEP_BISECTIONS` of the acceleration
+/// step `step` the jerk bound allows at the node: a tolerance relative to the step, not to the
+/// acceleration, so that a ramp of many small steps does not lose a fraction of its
+/// acceleration at each node (which would grow with the node count).
+#[inline]
+fn sweep_bisections(width: f64, step: f64) -> usize {
+    let extra = (width / step).log2().ceil();
+    if extra > 0.0 {
+        (SWEEP_BISECTIONS + extra as usize).min(MAX_SWEEP_BISECTIONS)
+    } else {
+        SWEEP_BISECTIONS
+    }
+}
+
+/// Most geometric halvings of [`within_factor_two`]: enough for any bracket of finite `f64`s.
+const GEOMETRIC_HALVINGS: usize = 64;
+
+/// Narrows a bracket from `ok` (where `keeps` holds) to `bad` (where it does not), both of one
+/// sign, until `bad` is within twice `ok`, by halving its ratio at the geometric midpoint; the
+/// arithmetic [`bisect`] after it then resolves the bound to `1/2^steps` of itself. Near a stop
+/// the sweeps' bracket spans orders of magnitude (the unlimited acceleration of the first
+/// nodes against the jerk-limited one): arithmetic halvings alone would stop far above the
+/// bound and keep its lower end, a start from rest hundreds of times too slow.
+#[inline]
+fn within_factor_two(mut ok: f64, mut bad: f64, keeps: impl Fn(f64) -> bool) -> (f64, f64) {
+    for _ in 0..GEOMETRIC_HALVINGS {
+        if !(ok * bad > 0.0 && bad.abs() > 2.0 * ok.abs()) {
+            break;
+        }
+        let mid = ok.signum() * (ok * bad).sqrt();
+        if keeps(mid) {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    (ok, bad)
+}
+
 /// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
 pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
     let n = x.len();
@@ -154,7 +198,9 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
         let b0 = bound(current);
         if current > b0 {
             // bound() falls as acc grows (shorter segment): b0 meets it, `current` does not.
-            acc = bisect(b0, current, SWEEP_BISECTIONS, |mid| mid <= bound(mid));
+            let keeps = |mid: f64| mid <= bound(mid);
+            let (ok, bad) = within_factor_two(b0, current, keeps);
+            acc = bisect(ok, bad, sweep_bisections(bad - ok, ok - prev_acc), keeps);
             x[j + 1] = (x0 + 2.0 * h * acc).max(0.0).min(x[j + 1]);
             acc = (x[j + 1] - x0) / (2.0 * h);
         }
@@ -196,7 +242,9 @@ pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(us
         let mut acc = current;
         let b0 = bound(current);
         if current < b0 {
-            let ok = bisect(b0, current, SWEEP_BISECTIONS, |mid| mid >= bound(mid));
+            let keeps = |mid: f64| mid >= bound(mid);
+            let (ok, bad) = within_factor_two(b0, current, keeps);
+            let ok = bisect(ok, bad, sweep_bisections(ok - bad, next_acc - ok), keeps);
             // Braking later than the jerk bound asks is braking harder: keep within `lo`.
             let target = ok.max(lo(j, x1).min(0.0)).max(current);
             x[j] = (x1 - 2.0 * h * target).max(0.0).min(x[j]);
@@ -370,5 +418,64 @@ mod tests {
         assert!(x.iter().zip(&before).all(|(a, b)| a <= b));
         // Still moving everywhere inside the stretch.
         assert!(x[1..n - 1].iter().all(|&v| v > 0.0));
+    }
+
+    /// Nodes of one stop-to-stop stretch of length `len` laid out as `MotionPlanner::new` does:
+    /// near each stop at every `ramp_dt` of the jerk phase `s = J t³ / 6`, until they are `step`
+    /// apart, then evenly at about `step`.
+    fn stretch_nodes(len: f64, step: f64, ramp_dt: f64, jerk: f64) -> Vec<f64> {
+        let mut near = vec![0.0];
+        for i in 1.. {
+            let d = jerk * (i as f64 * ramp_dt).powi(3) / 6.0;
+            if d - near[near.len() - 1] >= step || d >= 0.25 * len {
+                break;
+            }
+            near.push(d);
+        }
+        let edge = near[near.len() - 1];
+        let steps = ((len - 2.0 * edge) / step).ceil().max(2.0) as usize;
+        let mut s = near.clone();
+        s.extend((1..steps).map(|k| edge + (len - 2.0 * edge) * k as f64 / steps as f64));
+        s.extend(near.iter().rev().map(|d| len - d));
+        s
+    }
+
+    /// A straight stop-to-stop stretch with only a speed limit: the passes give the analytic
+    /// S-curve (jerk `J` up to the peak acceleration `sqrt(v J)`, then down, both ways) within
+    /// 0.3 % of its time, on any node layout. Before the sweeps' bracket was narrowed relative to
+    /// the acceleration step, the first nodes after each stop started hundreds of times too slowly
+    /// (33 % too long here), and a finer grid made it worse.
+    #[test]
+    fn a_stop_to_stop_stretch_takes_the_s_curve_time_on_any_grid() {
+        let (len, v, jerk): (f64, f64, f64) = (0.6, 1.0, 47.5);
+        let ramp_time = 2.0 * (v / jerk).sqrt();
+        let ramp_length = v * (v / jerk).sqrt();
+        let exact = 2.0 * ramp_time + (len - 2.0 * ramp_length) / v;
+        let mut buf = JerkBuffers::default();
+        for (step, ramp_dt) in [
+            (0.004, 0.004),
+            (0.004, 0.008),
+            (0.004, 0.001),
+            (0.001, 0.004),
+            (0.001, 0.001),
+            (0.0002, 0.0002),
+        ] {
+            let s = stretch_nodes(len, step, ramp_dt, jerk);
+            let n = s.len();
+            let mut x = vec![v * v; n];
+            (x[0], x[n - 1]) = (0.0, 0.0);
+            for _ in 0..3 {
+                forward_sweep(&s, &mut x, jerk);
+                backward_sweep(&s, &mut x, jerk, |_, _| f64::NEG_INFINITY);
+                concave_pass(&s, &mut x, jerk, &mut buf);
+            }
+            let time: f64 = (0..n - 1).map(|j| segment_time(s[j + 1] - s[j], x[j], x[j + 1])).sum();
+            let rel = time / exact - 1.0;
+            assert!(
+                (0.0..3e-3).contains(&rel),
+                "step {step} m, ramp nodes every {ramp_dt} s: {time} s against the S-curve's {exact} s ({rel:.3e})"
+            );
+            assert!(max_node_jerk(&s, &x) <= jerk * (1.0 + 1e-9));
+        }
     }
 }
