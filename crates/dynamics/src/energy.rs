@@ -325,9 +325,11 @@ impl EnergyWorkspace {
     }
 
     /// Pushes samples `0..count` in order, `sample(k)` giving sample `k`'s time, `q`, `qd` and
-    /// `qdd`, and calls `each(k, &self.out)` after each: the same results as [`Self::push`] sample
-    /// by sample, bit for bit, with the inverse dynamics of [`LANES`] samples evaluated at once
-    /// ([`rnea_lanes`]). Stops at the first failure (whose sample `each` does not see).
+    /// `qdd`, and calls `each(k, &self.out)` after each: the results of [`Self::push`] sample by
+    /// sample, with the inverse dynamics of [`LANES`] samples evaluated at once ([`rnea_lanes`],
+    /// whose sines and cosines on the lanes move the last bits: every output within 1e-13 of its
+    /// group's scale, tests/batched_energy.rs), and the same first failure. Stops at the first
+    /// failure (whose sample `each` does not see).
     pub fn push_samples<'a>(
         &mut self,
         model: &DynamicsModel,

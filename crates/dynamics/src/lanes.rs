@@ -1,9 +1,12 @@
 //! RNEA of [`LANES`] samples at once, structure of arrays: every quantity is an array with one
 //! value per sample ("lane"), and each step of [`crate::rnea::rnea_with_gravity`] is applied to all
 //! lanes by the same scalar operation in the same order, which the compiler turns into packed SSE2
-//! (or wider) instructions. Rust never contracts `a * b + c` into a fused multiply-add, so every
-//! lane is the scalar RNEA's result bit for bit (tested against it, for the bundled robot and for
-//! robots with rotated origins, general axes and prismatic joints).
+//! (or wider) instructions. Rust never contracts `a * b + c` into a fused multiply-add, so with
+//! libm's joint sines and cosines every lane is the scalar RNEA's result bit for bit (tested
+//! against it, for the bundled robot and for robots with rotated origins, general axes and
+//! prismatic joints). The scan's path takes the sines and cosines on the lanes too
+//! ([`sin_cos_lanes`], within 2 ulp of libm's): its torques agree with the scalar RNEA's within
+//! 1e-14 of the sample's largest torque plus 1 N·m (1.8e-15 measured).
 //!
 //! Joints about a principal axis of an unrotated frame (all of the bundled robots') run on the
 //! lanes; other joints ([`crate::rnea`]'s general form) run the scalar code once per lane at their
@@ -146,6 +149,126 @@ fn rotate_back<const A: usize>(s: Lane, c: Lane, v: &V3) -> V3 {
     r
 }
 
+/// |q| (rad) up to which [`sin_cos_lanes`] computes on the lanes: 1,024 rad (163 turns) is far
+/// beyond any joint's range, and the whole interval is inside the range the accuracy test covers
+/// ([`SIN_COS_MAX_ULPS`]). Beyond it (and at a NaN or an infinity) a lane takes libm's values: the
+/// reduction's products `y·PIO2_1`, `y·PIO2_2` are exact only up to 2^28 quarter turns and its
+/// error grows with `y`, so no lane ever gets a value outside the tested bound.
+pub(crate) const VECTOR_SIN_COS_MAX_RAD: f64 = 1024.0;
+
+/// The most [`sin_cos_lanes`] differs from libm's `sin_cos` (glibc, correctly rounded in
+/// practice) over |q| <= [`VECTOR_SIN_COS_MAX_RAD`]: [`SIN_COS_MAX_ULPS`] units in the last
+/// place of libm's value, or [`SIN_COS_MAX_ABS_NEAR_ZERO`] absolute where the value is a sine
+/// near a multiple of π or a cosine near an odd multiple of π/2. There the reduced angle is tiny
+/// and its error absolute: the rounding of `q - y·PIO2_1 - y·PIO2_2` and of `y·PIO2_3` for the
+/// quarter turns `|y| <= 652`, each at most half an ulp of `652 · 6.1e-17`, 3.2e-30, plus the three
+/// parts' own error `652 · 1.5e-33`. Measured by `vector_sin_cos_is_libm_within_the_bound`
+/// (4 million angles, 8 million values): 80.6 % libm's bits, 19.4 % 1 ulp off, 50 values 2 ulp
+/// off, and 80 more than 2 ulp off, all near such zeros and at most 3.9e-30 off (libm's value
+/// there is as small as 6e-19).
+#[cfg(test)]
+const SIN_COS_MAX_ULPS: u64 = 2;
+
+/// See [`SIN_COS_MAX_ULPS`].
+#[cfg(test)]
+const SIN_COS_MAX_ABS_NEAR_ZERO: f64 = 1e-29;
+
+/// π/2 in three parts (Cody and Waite's reduction; the split of Agner Fog's vector class library
+/// and Cephes, whose `DP1`..`DP3` are π/4's): `PIO2_1` (exactly 1.570796310901641845703125) and
+/// `PIO2_2` have 25 and 24 significant bits, so their products with a quarter-turn count below
+/// 2^28 are exact, and `PIO2_1 + PIO2_2 + PIO2_3` is π/2 within 1.5e-33.
+const PIO2_1: f64 = 1.5707963109016418;
+const PIO2_2: f64 = 1.5893254712295857e-8;
+const PIO2_3: f64 = 6.123233995736766e-17;
+
+/// `1.5 · 2^52`: `x + ROUND_MAGIC - ROUND_MAGIC` is `x` rounded to the nearest integer (ties to
+/// even) for |x| < 2^51, and the low bits of `x + ROUND_MAGIC`'s mantissa are that integer
+/// (two's complement), which gives the quadrant without a conversion.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// Cephes' minimax polynomials on |r| <= π/4 (Moshier's `sin.c`, as in Agner Fog's vector class
+/// library and `wide`): `sin r = r + r³ (S0 + S1 r² + ... + S5 r^10)`.
+const SIN_POLY: [f64; 6] = [
+    -0.1666666666666663,
+    0.008333333333322118,
+    -0.0001984126982958954,
+    2.7557313621385722e-6,
+    -2.5050747762857807e-8,
+    1.5896230157654656e-10,
+];
+
+/// `cos r = 1 - r²/2 + r⁴ (C0 + C1 r² + ... + C5 r^10)`, same source.
+const COS_POLY: [f64; 6] = [
+    0.041666666666666595,
+    -0.0013888888888873056,
+    2.4801587288851704e-5,
+    -2.755731417929674e-7,
+    2.087570084197473e-9,
+    -1.1358536521387682e-11,
+];
+
+/// `p[0] + p[1] x + ... + p[5] x^5` by Horner's rule.
+#[inline(always)]
+fn horner(p: &[f64; 6], x: Lane) -> Lane {
+    let mut acc = Lane::splat(p[5]);
+    for &c in p[..5].iter().rev() {
+        acc = acc * x + Lane::splat(c);
+    }
+    acc
+}
+
+/// Sine and cosine of every lane's angle, computed on the lanes (plain arithmetic and bit
+/// operations the compiler packs, no table, no branch): the angle less its nearest multiple `y`
+/// of π/2 ([`PIO2_1`], [`ROUND_MAGIC`]), the polynomials [`SIN_POLY`] and [`COS_POLY`] of that
+/// remainder, swapped and signed by `y mod 4`. Within [`SIN_COS_MAX_ULPS`] of libm's; libm's own
+/// values for a lane beyond [`VECTOR_SIN_COS_MAX_RAD`] (or not finite). Measured (callgrind, the
+/// 100 mm scan): about 20 instructions a lane against about 120 for libm's `sincos`. `wide`'s
+/// `f64x8::sin_cos` (the same polynomials) was tried first: the compiler keeps it out of line,
+/// compiled for SSE2 only, and the kernel around the call got slower than it saved.
+#[inline(always)]
+fn sin_cos_lanes(q: &LaneValues) -> (Lane, Lane) {
+    let x = Lane(*q);
+    let shifted = x * std::f64::consts::FRAC_2_PI + Lane::splat(ROUND_MAGIC);
+    let y = shifted - Lane::splat(ROUND_MAGIC);
+    let r = ((x - y * PIO2_1) - y * PIO2_2) - y * PIO2_3;
+    let r2 = r * r;
+    let sin_r = r + r * r2 * horner(&SIN_POLY, r2);
+    let cos_r = (Lane::splat(1.0) - r2 * 0.5) + r2 * r2 * horner(&COS_POLY, r2);
+    let (mut s, mut c) = (Lane::default(), Lane::default());
+    for l in 0..LANES {
+        let quadrant = shifted.0[l].to_bits();
+        // All ones in odd quadrants: there the sine is cos r and the cosine sin r (signed below).
+        let swap = 0u64.wrapping_sub(quadrant & 1);
+        let (sin_bits, cos_bits) = (sin_r.0[l].to_bits(), cos_r.0[l].to_bits());
+        let sin_sign = (quadrant & 2) << 62;
+        let cos_sign = (quadrant.wrapping_add(1) & 2) << 62;
+        s.0[l] = f64::from_bits(((cos_bits & swap) | (sin_bits & !swap)) ^ sin_sign);
+        c.0[l] = f64::from_bits(((sin_bits & swap) | (cos_bits & !swap)) ^ cos_sign);
+    }
+    // `<=` is false at a NaN, so a NaN lane takes libm's NaN as well.
+    let inside = q
+        .iter()
+        .fold(true, |inside, q_l| inside & (q_l.abs() <= VECTOR_SIN_COS_MAX_RAD));
+    if !inside {
+        for (l, q_l) in q.iter().enumerate() {
+            if !(q_l.abs() <= VECTOR_SIN_COS_MAX_RAD) {
+                (s.0[l], c.0[l]) = q_l.sin_cos();
+            }
+        }
+    }
+    (s, c)
+}
+
+/// Sine and cosine of every lane's angle by libm, as [`crate::rnea`] takes them.
+#[inline(always)]
+fn sin_cos_libm(q: &LaneValues) -> (Lane, Lane) {
+    let (mut s, mut c) = (Lane::default(), Lane::default());
+    for (l, q_l) in q.iter().enumerate() {
+        (s.0[l], c.0[l]) = q_l.sin_cos();
+    }
+    (s, c)
+}
+
 /// Angular velocity, angular acceleration and origin acceleration of a body, per lane.
 type LaneMotion = (V3, V3, V3);
 
@@ -235,7 +358,8 @@ impl DynamicsModel {
 }
 
 /// Joint torques of [`LANES`] states at once: `tau[i][l]` is [`crate::rnea`]'s torque of joint `i`
-/// at the state `q[i][l]`, `qd[i][l]`, `qdd[i][l]` (joint `i`, lane `l`), the very same bits.
+/// at the state `q[i][l]`, `qd[i][l]`, `qdd[i][l]` (joint `i`, lane `l`), up to the rounding of
+/// the lanes' sines and cosines ([`sin_cos_lanes`]; see the module's note for the bound).
 /// [`DynamicsError::Shape`] when a slice is not `model.dof()` long or `data` is another model's.
 pub fn rnea_lanes(
     model: &DynamicsModel,
@@ -285,7 +409,7 @@ unsafe fn lanes_avx(
     qdd: &[LaneValues],
     tau: &mut [LaneValues],
 ) {
-    lanes(model, data, q, qd, qdd, tau)
+    lanes::<true>(model, data, q, qd, qdd, tau)
 }
 
 /// [`lanes`] for the compilation target's baseline instructions (SSE2 on x86-64).
@@ -297,12 +421,15 @@ fn lanes_portable(
     qdd: &[LaneValues],
     tau: &mut [LaneValues],
 ) {
-    lanes(model, data, q, qd, qdd, tau)
+    lanes::<true>(model, data, q, qd, qdd, tau)
 }
 
-/// The forward and backward passes of [`rnea_lanes`], its slices checked.
+/// The forward and backward passes of [`rnea_lanes`], its slices checked; the joints' sines and
+/// cosines from [`sin_cos_lanes`] (`VECTOR_SIN_COS`, the scan's path) or from libm lane by lane
+/// (then every lane is [`crate::rnea`]'s result bit for bit: the tests check the rest of the
+/// passes that way).
 #[inline(always)]
-fn lanes(
+fn lanes<const VECTOR_SIN_COS: bool>(
     model: &DynamicsModel,
     data: &mut LaneData,
     q: &[LaneValues],
@@ -335,10 +462,11 @@ fn lanes(
             }
             m
         } else {
-            let (mut s, mut c) = (Lane::default(), Lane::default());
-            for (l, q_l) in q[k - 1].iter().enumerate() {
-                (s.0[l], c.0[l]) = q_l.sin_cos();
-            }
+            let (s, c) = if VECTOR_SIN_COS {
+                sin_cos_lanes(&q[k - 1])
+            } else {
+                sin_cos_libm(&q[k - 1])
+            };
             data.sin_cos[k - 1] = (s, c);
             let p = &model.chain.joints[k - 1].origin.translation;
             match frame {
@@ -426,12 +554,34 @@ mod tests {
         robot
     }
 
+    /// Distance in units in the last place between two finite f64 (through zero across signs).
+    fn ulps(a: f64, b: f64) -> u64 {
+        let key = |v: f64| {
+            let bits = v.to_bits() as i64;
+            if bits < 0 {
+                i64::MIN - bits
+            } else {
+                bits
+            }
+        };
+        key(a).abs_diff(key(b))
+    }
+
+    /// The most a torque of [`rnea_lanes`] (the vectorised sines and cosines) differs from
+    /// [`rnea`]'s, relative to the largest torque magnitude of its sample plus 1 N·m (a torque
+    /// near zero is a sum of larger terms, whose rounding sets its error). Measured over the
+    /// random states of [`assert_lanes_match_rnea`] on every test model: at most 1.8e-15.
+    const LANES_TORQUE_MAX_REL: f64 = 1e-14;
+
     /// Every lane of [`rnea_lanes`] against [`rnea`] at random states (some at rest, some with
-    /// zero joint values, where signed zeros could differ), bit for bit.
+    /// zero joint values, where signed zeros could differ): the lanes with libm's sines and
+    /// cosines bit for bit, the scan's (the vectorised ones) within [`LANES_TORQUE_MAX_REL`];
+    /// the AVX and the baseline-instruction code give the same bits.
     fn assert_lanes_match_rnea(model: &DynamicsModel) {
         let n = model.dof();
         let (mut data, mut lanes) = (model.new_data(), model.new_lane_data());
         let mut rng = SmallRng::seed_from_u64(41);
+        let mut worst: f64 = 0.0;
         for round in 0..300 {
             let mut state = vec![[0.0; LANES]; 3 * n];
             for (i, v) in state.iter_mut().enumerate() {
@@ -459,6 +609,8 @@ mod tests {
                 lane_bits(&tau_portable),
                 "at q {q:?} qd {qd:?} qdd {qdd:?}"
             );
+            let mut tau_libm = vec![[0.0; LANES]; n];
+            super::lanes::<false>(model, &mut lanes, q, qd, qdd, &mut tau_libm);
             for l in 0..LANES {
                 let pick = |v: &[LaneValues]| v.iter().map(|x| x[l]).collect::<Vec<f64>>();
                 let (ql, qdl, qddl) = (pick(q), pick(qd), pick(qdd));
@@ -466,16 +618,100 @@ mod tests {
                 rnea(model, &mut data, &ql, &qdl, &qddl, &mut expected).unwrap();
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
                 assert_eq!(
-                    bits(&pick(&tau)),
+                    bits(&pick(&tau_libm)),
                     bits(&expected),
                     "lane {l} at q {ql:?} qd {qdl:?} qdd {qddl:?}"
                 );
+                let scale = 1.0 + expected.iter().fold(0.0f64, |m, t| m.max(t.abs()));
+                for (got, want) in pick(&tau).iter().zip(&expected) {
+                    worst = worst.max((got - want).abs() / scale);
+                }
+            }
+        }
+        eprintln!("vectorised sin/cos: torques within {worst:.2e} of the scalar RNEA's (relative)");
+        assert!(worst <= LANES_TORQUE_MAX_REL, "{worst:e}");
+    }
+
+    /// [`sin_cos_lanes`] against libm's `sin_cos` in every lane: within [`SIN_COS_MAX_ULPS`] (or
+    /// [`SIN_COS_MAX_ABS_NEAR_ZERO`]) uniformly over |q| <= 4π (the joints' range) and over the whole accurate range, at
+    /// log-uniform magnitudes down to 1e-300, and at every multiple of π/4 up to the limit and
+    /// its neighbours (where the quadrant changes and the sine or the cosine is near zero);
+    /// beyond the limit, at infinities and at NaN, libm's own values.
+    #[test]
+    fn vector_sin_cos_is_libm_within_the_bound() {
+        use std::f64::consts::{FRAC_PI_4, PI};
+        const LIMIT: f64 = VECTOR_SIN_COS_MAX_RAD;
+        let mut rng = SmallRng::seed_from_u64(23);
+        let mut angles: Vec<f64> = (0..2_000_000).map(|_| rng.random_range(-4.0 * PI..4.0 * PI)).collect();
+        angles.extend((0..1_000_000).map(|_| rng.random_range(-LIMIT..=LIMIT)));
+        angles.extend((0..1_000_000).map(|_| {
+            let magnitude = 10f64.powf(rng.random_range(-300.0..LIMIT.log10()));
+            if rng.random_bool(0.5) {
+                magnitude
+            } else {
+                -magnitude
+            }
+        }));
+        let quarter_turns = (LIMIT / FRAC_PI_4) as u64;
+        for k in 1..=quarter_turns {
+            let bits = (k as f64 * FRAC_PI_4).to_bits();
+            for b in bits - 3..=bits + 3 {
+                angles.extend([f64::from_bits(b), -f64::from_bits(b)]);
+            }
+        }
+        angles.extend([0.0, -0.0, 5e-324, -5e-324, 1e-300, LIMIT, -LIMIT]);
+        // How many values are 0, 1, 2 or more ulp off; the worst absolute error of those more than
+        // SIN_COS_MAX_ULPS off, and the first value outside both bounds.
+        let (mut by_ulps, mut worst_abs_beyond_ulps, mut outside) = ([0usize; 4], 0.0f64, None);
+        for chunk in angles.chunks(LANES) {
+            let mut q = [0.25; LANES];
+            q[..chunk.len()].copy_from_slice(chunk);
+            let (s, c) = sin_cos_lanes(&q);
+            for l in 0..LANES {
+                let (want_s, want_c) = q[l].sin_cos();
+                for (got, want) in [(s.0[l], want_s), (c.0[l], want_c)] {
+                    let (d, e) = (ulps(got, want), (got - want).abs());
+                    by_ulps[(d as usize).min(3)] += 1;
+                    if d > SIN_COS_MAX_ULPS {
+                        worst_abs_beyond_ulps = worst_abs_beyond_ulps.max(e);
+                        if !(e <= SIN_COS_MAX_ABS_NEAR_ZERO) && outside.is_none() {
+                            outside = Some((q[l], got, want));
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "sin_cos_lanes: {} angles, values 0/1/2/more ulp off {by_ulps:?}, those more than {SIN_COS_MAX_ULPS} ulp off at most {worst_abs_beyond_ulps:.2e}",
+            angles.len()
+        );
+        assert_eq!(outside, None, "(angle, sin_cos_lanes, libm)");
+        // Outside the accurate range, in any lane beside accurate ones: libm's bits (NaN for a NaN
+        // and for an infinity).
+        let just_beyond = f64::from_bits(LIMIT.to_bits() + 1);
+        for x in [just_beyond, 1025.0, 3e8, 1e22, f64::MAX, f64::INFINITY, f64::NAN] {
+            for x in [x, -x] {
+                for l in 0..LANES {
+                    let mut q = [0.5; LANES];
+                    q[l] = x;
+                    let (s, c) = sin_cos_lanes(&q);
+                    let (want_s, want_c) = x.sin_cos();
+                    for (got, want) in [(s.0[l], want_s), (c.0[l], want_c)] {
+                        assert!(
+                            got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                            "{x:e}"
+                        );
+                    }
+                    let (s_half, c_half) = 0.5f64.sin_cos();
+                    assert!(ulps(s.0[(l + 1) % LANES], s_half) <= SIN_COS_MAX_ULPS, "{x:e}");
+                    assert!(ulps(c.0[(l + 1) % LANES], c_half) <= SIN_COS_MAX_ULPS, "{x:e}");
+                }
             }
         }
     }
 
     #[test]
-    fn every_lane_is_the_scalar_rnea_bit_for_bit_on_the_bundled_robot() {
+    fn every_lane_agrees_with_the_scalar_rnea_on_the_bundled_robot() {
         let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
         assert!(model.frames.iter().all(|f| *f != JointFrame::General));
         assert_lanes_match_rnea(&model);
@@ -486,7 +722,7 @@ mod tests {
     }
 
     #[test]
-    fn every_lane_is_the_scalar_rnea_bit_for_bit_with_general_joints_and_inertias() {
+    fn every_lane_agrees_with_the_scalar_rnea_with_general_joints_and_inertias() {
         let model = DynamicsModel::new(&mixed(), Some(&Tool::bundled_default()));
         let general: Vec<bool> = model.frames.iter().map(|f| *f == JointFrame::General).collect();
         assert_eq!(general, [false, true, true, true, false, true]);

@@ -1,6 +1,7 @@
-//! `EnergyWorkspace::push_samples` (inverse dynamics of several samples at once) gives the results
-//! of `push` sample by sample, bit for bit: every sample's outputs, the summary, and the error of
-//! the first failing sample.
+//! `EnergyWorkspace::push_samples` (inverse dynamics and drive model of several samples at once)
+//! gives the results of `push` sample by sample: every sample's outputs and the summary within
+//! [`BATCHED_MAX_REL`] (the batches take vectorised sines, cosines and friction signs, within a
+//! few ulp of libm's), the error of the first failing sample exactly.
 
 use ps_dynamics::*;
 use ps_model::{load_urdf, Drives, Robot, Tool, UrdfOptions};
@@ -32,19 +33,71 @@ fn random_trajectory(n: usize, seed: u64) -> JointTrajectory {
     tr
 }
 
-/// Every output of every sample and the summary (or the error), as bits and text.
-#[derive(Debug, PartialEq)]
+/// The most an output of `push_samples` differs from `push`'s, relative to 1 plus the largest
+/// magnitude of its group (the sample's torques, motor torques, axis powers; its total power and
+/// energy; a vector of the summary): a value near zero is a sum of larger terms, whose rounding
+/// sets its error. Measured over the random trajectories below: at most 7.0e-15.
+const BATCHED_MAX_REL: f64 = 1e-13;
+
+/// Every output of every sample in groups (see [`BATCHED_MAX_REL`]), and the summary's groups or
+/// the error's text.
+#[derive(Debug)]
 struct Run {
-    samples: Vec<Vec<u64>>,
-    result: String,
+    samples: Vec<Vec<Vec<f64>>>,
+    result: Result<Vec<Vec<f64>>, String>,
 }
 
-fn bits(k: usize, o: &SampleOutput) -> Vec<u64> {
-    let mut v = vec![k as u64, o.p_total.to_bits(), o.energy.to_bits()];
-    for x in o.tau.iter().chain(&o.tau_motor).chain(&o.p_axis) {
-        v.push(x.to_bits());
+fn groups(k: usize, o: &SampleOutput) -> Vec<Vec<f64>> {
+    vec![
+        vec![k as f64],
+        vec![o.p_total, o.energy],
+        o.tau.clone(),
+        o.tau_motor.clone(),
+        o.p_axis.clone(),
+    ]
+}
+
+fn summary_groups(s: Result<EnergySummary, DynamicsError>) -> Result<Vec<Vec<f64>>, String> {
+    s.map(|s| {
+        vec![
+            vec![s.samples as f64, s.duration_s],
+            vec![s.energy_j, s.peak_power_w, s.mean_power_w, s.standby_energy_j],
+            s.energy_axis_j,
+            s.rms_torque_nm,
+            s.peak_motor_torque_nm,
+            s.rms_motor_torque_nm,
+        ]
+    })
+    .map_err(|e| format!("{e:?}"))
+}
+
+/// The largest difference of two runs' values relative to their groups' scales; panics when
+/// their shapes or error texts differ.
+fn max_rel_difference(got: &Run, want: &Run) -> f64 {
+    let compare = |a: &[Vec<f64>], b: &[Vec<f64>]| -> f64 {
+        assert_eq!(a.len(), b.len());
+        let mut worst: f64 = 0.0;
+        for (ga, gb) in a.iter().zip(b) {
+            assert_eq!(ga.len(), gb.len());
+            let scale = 1.0 + gb.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for (x, y) in ga.iter().zip(gb) {
+                assert!(x.is_finite() && y.is_finite(), "{x} vs {y}");
+                worst = worst.max((x - y).abs() / scale);
+            }
+        }
+        worst
+    };
+    assert_eq!(got.samples.len(), want.samples.len(), "samples seen");
+    let mut worst = got
+        .samples
+        .iter()
+        .zip(&want.samples)
+        .fold(0.0f64, |m, (a, b)| m.max(compare(a, b)));
+    match (&got.result, &want.result) {
+        (Ok(a), Ok(b)) => worst = worst.max(compare(a, b)),
+        (a, b) => assert_eq!(a, b),
     }
-    v
+    worst
 }
 
 fn one_by_one(model: &DynamicsModel, power: &PowerModel, tr: &JointTrajectory) -> Run {
@@ -56,11 +109,11 @@ fn one_by_one(model: &DynamicsModel, power: &PowerModel, tr: &JointTrajectory) -
         if ws.failure().is_some() {
             break;
         }
-        samples.push(bits(k, &ws.out));
+        samples.push(groups(k, &ws.out));
     }
     Run {
         samples,
-        result: format!("{:?}", ws.summary(power)),
+        result: summary_groups(ws.summary(power)),
     }
 }
 
@@ -75,18 +128,19 @@ fn batched(model: &DynamicsModel, power: &PowerModel, tr: &JointTrajectory) -> R
             let (q, qd, qdd) = tr.sample(k);
             (tr.t[k], q, qd, qdd)
         },
-        |k, o| samples.push(bits(k, o)),
+        |k, o| samples.push(groups(k, o)),
     );
     Run {
         samples,
-        result: format!("{:?}", ws.summary(power)),
+        result: summary_groups(ws.summary(power)),
     }
 }
 
 #[test]
-fn batched_samples_give_the_bits_of_one_sample_at_a_time() {
+fn batched_samples_agree_with_one_sample_at_a_time() {
     let (robot, drives) = bundled();
     let model = DynamicsModel::new(&robot, Some(&Tool::bundled_default()));
+    let mut worst: f64 = 0.0;
     for regen in [Regen::DcBus, Regen::None, Regen::Full] {
         for power in [PowerModel::new(Some(&drives), regen), PowerModel::new(None, regen)] {
             // Lengths around the lane count (`LANES`): partial batches at the end.
@@ -94,11 +148,14 @@ fn batched_samples_give_the_bits_of_one_sample_at_a_time() {
                 let tr = random_trajectory(n, n as u64);
                 let expected = one_by_one(&model, &power, &tr);
                 assert_eq!(expected.samples.len(), n);
-                assert!(expected.result.starts_with("Ok("), "{}", expected.result);
-                assert_eq!(batched(&model, &power, &tr), expected, "{n} samples, {regen}");
+                assert!(expected.result.is_ok(), "{:?}", expected.result);
+                let d = max_rel_difference(&batched(&model, &power, &tr), &expected);
+                assert!(d <= BATCHED_MAX_REL, "{n} samples, {regen}: {d:e}");
+                worst = worst.max(d);
             }
         }
     }
+    eprintln!("push_samples within {worst:.2e} of push (relative)");
 }
 
 #[test]
@@ -112,8 +169,9 @@ fn the_first_failing_sample_is_the_same_error_and_ends_the_samples() {
     tr.qd[9 * 6 + 1] = f64::INFINITY;
     let expected = one_by_one(&model, &power, &tr);
     assert_eq!(expected.samples.len(), 6);
-    assert!(expected.result.contains("sample: 6"), "{}", expected.result);
-    assert_eq!(batched(&model, &power, &tr), expected);
+    let text = expected.result.as_ref().unwrap_err();
+    assert!(text.contains("sample: 6"), "{text}");
+    assert!(max_rel_difference(&batched(&model, &power, &tr), &expected) <= BATCHED_MAX_REL);
 }
 
 #[test]
