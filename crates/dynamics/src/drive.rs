@@ -126,6 +126,39 @@ fn smoothed_sign(x: f64) -> f64 {
     }
 }
 
+/// [`smoothed_sign`] of every lane: ±1 by the sign alone where all lanes saturate (a moving
+/// axis), else `wide`'s `f64x8::tanh` (Agner Fog's vector class library: `-t / (t + 2)` with
+/// `t = expm1(-2|x|)`, ±1 from |x| > 19.062, `x` itself below 5e-8), within
+/// [`SMOOTHED_SIGN_MAX_ULPS`] of libm's `tanh` (its ±1, NaN at NaN). Measured (callgrind, the
+/// 100 mm scan, where 36 % of the axis samples are below saturation, 745,158 libm `tanh` calls
+/// before): `axis_power_lanes` 166 -> 148 M instructions, 488 -> 433 per sample.
+#[inline(always)]
+fn smoothed_sign_lanes(x: &LaneValues) -> LaneValues {
+    let saturated = x.iter().fold(true, |all, x| all & (x.abs() >= TANH_SATURATION));
+    if saturated {
+        std::array::from_fn(|l| 1.0f64.copysign(x[l]))
+    } else {
+        wide::f64x8::new(*x).tanh().to_array()
+    }
+}
+
+/// The most [`smoothed_sign_lanes`] differs from libm's `tanh`, in units in the last place of
+/// libm's value: 8 where |x| < [`WIDE_TANH_IDENTITY_BELOW`] (`wide` returns x there, off by
+/// x³/3, x²/3 <= 8.3e-16 relative), [`SMOOTHED_SIGN_MAX_ULPS_ABOVE`] elsewhere. Measured by
+/// `the_smoothed_sign_of_the_lanes_is_tanh_within_the_bound` (3 million arguments): 68.8 %
+/// libm's bits, 25.3 % 1 ulp off, 5.8 % 2 ulp, 1,469 values 3 to 7 ulp; 7 ulp at most below
+/// 5e-8, 4 from there on.
+#[cfg(test)]
+const SMOOTHED_SIGN_MAX_ULPS: u64 = 8;
+
+/// See [`SMOOTHED_SIGN_MAX_ULPS`].
+#[cfg(test)]
+const SMOOTHED_SIGN_MAX_ULPS_ABOVE: u64 = 4;
+
+/// Below this |x|, `wide`'s `tanh` is x.
+#[cfg(test)]
+const WIDE_TANH_IDENTITY_BELOW: f64 = 5e-8;
+
 #[derive(Clone, Copy, Debug)]
 struct AxisParams {
     ratio: f64,
@@ -310,8 +343,9 @@ impl PowerModel {
     }
 
     /// [`Self::axis_power`]'s motor torques and axis powers of [`LANES`] samples at once
-    /// (joint-major: `tau[i][l]` is joint `i` at sample `l`), the same operations per lane and so
-    /// the same bits; the total is left to [`Self::total`] per sample. `false`, with nothing
+    /// (joint-major: `tau[i][l]` is joint `i` at sample `l`), the same operations per lane but for
+    /// the friction's smoothed sign ([`smoothed_sign_lanes`], within 4 ulp of libm's `tanh`, 8
+    /// below 5e-8); the total is left to [`Self::total`] per sample. `false`, with nothing
     /// written, where this form does not apply: without drive data, with a joint coupling, or
     /// with a drive count other than the joint count.
     pub(crate) fn axis_power_lanes(
@@ -337,8 +371,7 @@ impl PowerModel {
         for (i, a) in axes.iter().enumerate() {
             let (tau_i, qd_i, qdd_i) = (&tau[i], &qd[i], &qdd[i]);
             let w: LaneValues = std::array::from_fn(|l| a.ratio * qd_i[l]);
-            // Lane by lane: a branch and, below saturation, a libm call.
-            let sgn_w: LaneValues = std::array::from_fn(|l| smoothed_sign(w[l] * inv_s));
+            let sgn_w = smoothed_sign_lanes(&std::array::from_fn(|l| w[l] * inv_s));
             // `friction_torque`'s level, its match taken once per axis rather than per lane.
             let level: LaneValues = match a.stribeck {
                 None => [a.coulomb; LANES],
@@ -493,5 +526,72 @@ mod tests {
             assert_eq!(smoothed_sign(x).to_bits(), x.tanh().to_bits(), "x = {x:e}");
         }
         assert!(smoothed_sign(f64::NAN).is_nan());
+    }
+
+    /// Distance in units in the last place between two finite f64 (through zero across signs).
+    fn ulps(a: f64, b: f64) -> u64 {
+        let key = |v: f64| {
+            let bits = v.to_bits() as i64;
+            if bits < 0 {
+                i64::MIN - bits
+            } else {
+                bits
+            }
+        };
+        key(a).abs_diff(key(b))
+    }
+
+    /// [`smoothed_sign_lanes`] against libm's `tanh` in every lane, beside saturated and
+    /// unsaturated lanes: uniformly over |x| <= 25 (past the saturation), at log-uniform
+    /// magnitudes from 1e-300, around wide's and our cut-offs; ±1 and NaN exactly.
+    #[test]
+    fn the_smoothed_sign_of_the_lanes_is_tanh_within_the_bound() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        let mut rng = SmallRng::seed_from_u64(29);
+        let mut xs: Vec<f64> = (0..2_000_000).map(|_| rng.random_range(-25.0..25.0)).collect();
+        xs.extend((0..1_000_000).map(|_| {
+            let m = 10f64.powf(rng.random_range(-300.0..TANH_SATURATION.log10()));
+            if rng.random_bool(0.5) {
+                m
+            } else {
+                -m
+            }
+        }));
+        for cut in [5e-8, 1e-7, 0.5, 19.062, TANH_SATURATION] {
+            let bits = f64::to_bits(cut);
+            xs.extend((bits - 8..=bits + 8).flat_map(|b| [f64::from_bits(b), -f64::from_bits(b)]));
+        }
+        xs.extend([0.0, -0.0, 5e-324, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, 1e300]);
+        let (mut by_ulps, mut worst, mut at, mut worst_above) = ([0usize; 4], 0, 0.0, 0);
+        for (k, chunk) in xs.chunks(LANES).enumerate() {
+            // Every other batch beside a saturated lane, which must not change the others.
+            let mut x = [if k % 2 == 0 { 30.0 } else { 0.3 }; LANES];
+            x[..chunk.len()].copy_from_slice(chunk);
+            let got = smoothed_sign_lanes(&x);
+            for l in 0..LANES {
+                let want = x[l].tanh();
+                if want.abs() == 1.0 || x[l] == 0.0 {
+                    assert_eq!(got[l].to_bits(), want.to_bits(), "tanh({:e})", x[l]);
+                }
+                let d = ulps(got[l], want);
+                by_ulps[(d as usize).min(3)] += 1;
+                if d > worst {
+                    (worst, at) = (d, x[l]);
+                }
+                if x[l].abs() >= WIDE_TANH_IDENTITY_BELOW {
+                    worst_above = worst_above.max(d);
+                }
+            }
+        }
+        eprintln!(
+            "smoothed_sign_lanes: {} values 0/1/2/more ulp off {by_ulps:?}, at most {worst} (at {at:e}), from |x| {WIDE_TANH_IDENTITY_BELOW:e} on at most {worst_above}",
+            xs.len()
+        );
+        assert!(worst <= SMOOTHED_SIGN_MAX_ULPS, "{worst} ulp at {at:e}");
+        assert!(worst_above <= SMOOTHED_SIGN_MAX_ULPS_ABOVE, "{worst_above} ulp");
+        let mut x = [0.3; LANES];
+        x[3] = f64::NAN;
+        let got = smoothed_sign_lanes(&x);
+        assert!(got[3].is_nan() && got[4] == smoothed_sign_lanes(&[0.3; LANES])[4]);
     }
 }

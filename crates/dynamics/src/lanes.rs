@@ -222,7 +222,7 @@ fn horner(p: &[f64; 6], x: Lane) -> Lane {
 /// of π/2 ([`PIO2_1`], [`ROUND_MAGIC`]), the polynomials [`SIN_POLY`] and [`COS_POLY`] of that
 /// remainder, swapped and signed by `y mod 4`. Within [`SIN_COS_MAX_ULPS`] of libm's; libm's own
 /// values for a lane beyond [`VECTOR_SIN_COS_MAX_RAD`] (or not finite). Measured (callgrind, the
-/// 100 mm scan): about 20 instructions a lane against about 120 for libm's `sincos`. `wide`'s
+/// 100 mm scan): about 13 instructions a lane against about 120 for libm's `sincos`. `wide`'s
 /// `f64x8::sin_cos` (the same polynomials) was tried first: the compiler keeps it out of line,
 /// compiled for SSE2 only, and the kernel around the call got slower than it saved.
 #[inline(always)]
