@@ -246,12 +246,10 @@ fn sin_cos_lanes(q: &LaneValues) -> (Lane, Lane) {
         c.0[l] = f64::from_bits(((sin_bits & swap) | (cos_bits & !swap)) ^ cos_sign);
     }
     // `<=` is false at a NaN, so a NaN lane takes libm's NaN as well.
-    let inside = q
-        .iter()
-        .fold(true, |inside, q_l| inside & (q_l.abs() <= VECTOR_SIN_COS_MAX_RAD));
-    if !inside {
+    let accurate = |q_l: f64| q_l.abs() <= VECTOR_SIN_COS_MAX_RAD;
+    if !q.iter().fold(true, |all, q_l| all & accurate(*q_l)) {
         for (l, q_l) in q.iter().enumerate() {
-            if !(q_l.abs() <= VECTOR_SIN_COS_MAX_RAD) {
+            if !accurate(*q_l) {
                 (s.0[l], c.0[l]) = q_l.sin_cos();
             }
         }
@@ -674,7 +672,9 @@ mod tests {
                     by_ulps[(d as usize).min(3)] += 1;
                     if d > SIN_COS_MAX_ULPS {
                         worst_abs_beyond_ulps = worst_abs_beyond_ulps.max(e);
-                        if !(e <= SIN_COS_MAX_ABS_NEAR_ZERO) && outside.is_none() {
+                        // Written so that a NaN is outside.
+                        let near_zero_bound_holds = e <= SIN_COS_MAX_ABS_NEAR_ZERO;
+                        if !near_zero_bound_holds && outside.is_none() {
                             outside = Some((q[l], got, want));
                         }
                     }
