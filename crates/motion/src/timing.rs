@@ -250,6 +250,82 @@ fn axes_accel_bounds<S: AsRef<[f64]> + ?Sized>(
     (!empty).then_some((lo, hi))
 }
 
+/// The joint acceleration limits of every timing node, prepared once per profile so that
+/// [`MotionPlanner::accel_bounds`] costs a few multiply-adds instead of two divisions per axis.
+/// Axis `i` of node `j` bounds `s̈` to `[-w - r x, w - r x]` at `x = ṡ²`, with `w = margin ·
+/// acceleration_i / |q'_i|` and `r = q''_i / q'_i` (the same interval as [`narrow`]'s `((∓limit -
+/// q''_i x) / q'_i)`, rounded differently: within a few ulps of the terms `w` and `r x`, see
+/// the test `accel_coefficients_bound_the_narrow_loop`). A node with an axis whose `|q'|` is
+/// below [`narrow`]'s threshold, or a limit that is not positive, is marked `exact`: its bounds
+/// come from [`joint_accel_bounds`] as before.
+#[derive(Clone, Debug, Default)]
+struct JointAccelCoefficients {
+    /// `w` per node and axis (node-major).
+    half_width: Vec<f64>,
+    /// `r` per node and axis (node-major).
+    slope: Vec<f64>,
+    /// Per node: use [`joint_accel_bounds`] (an axis that does not move, or no positive limit).
+    exact: Vec<bool>,
+}
+
+impl JointAccelCoefficients {
+    /// The coefficients of `m` nodes of `dof` axes from the path derivatives `dq`, `ddq`
+    /// (node-major) and the limits `acceleration · margin`.
+    fn prepare(&mut self, dof: usize, dq: &[f64], ddq: &[f64], acceleration: &[f64], margin: f64) {
+        let m = dq.len() / dof.max(1);
+        self.half_width.resize(m * dof, 0.0);
+        self.slope.resize(m * dof, 0.0);
+        self.exact.clear();
+        self.exact.resize(m, false);
+        if dof == 0 {
+            return;
+        }
+        let nodes = dq
+            .chunks_exact(dof)
+            .zip(ddq.chunks_exact(dof))
+            .zip(
+                self.half_width
+                    .chunks_exact_mut(dof)
+                    .zip(self.slope.chunks_exact_mut(dof)),
+            )
+            .zip(self.exact.iter_mut());
+        for (((dq, ddq), (w, r)), exact) in nodes {
+            for i in 0..dof {
+                let (a, limit) = (dq[i], acceleration[i] * margin);
+                // `narrow`'s cases that are not an interval: decided by the exact code.
+                *exact |= limit <= 0.0 || a.abs() < 1e-12;
+                w[i] = limit / a.abs();
+                r[i] = ddq[i] / a;
+            }
+        }
+    }
+
+    /// `bounds` narrowed by node `j`'s axes at `x = ṡ²` (a node not marked `exact`).
+    #[inline]
+    fn bounds(&self, dof: usize, j: usize, bounds: (f64, f64), x: f64) -> (f64, f64) {
+        let range = j * dof..(j + 1) * dof;
+        let (w, r) = (&self.half_width[range.clone()], &self.slope[range]);
+        if let (Ok(w), Ok(r)) = (<&[f64; 6]>::try_from(w), <&[f64; 6]>::try_from(r)) {
+            return interval_of_axes(bounds, w, r, x);
+        }
+        interval_of_axes(bounds, w, r, x)
+    }
+}
+
+/// The intersection of `bounds` with every axis's `[-w - r x, w - r x]` (over arrays of known
+/// length, which LLVM unrolls, or slices). A NaN end is ignored, as [`f64::max`] would.
+#[inline(always)]
+fn interval_of_axes<S: AsRef<[f64]> + ?Sized>(bounds: (f64, f64), w: &S, r: &S, x: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = bounds;
+    for (&w, &r) in w.as_ref().iter().zip(r.as_ref()) {
+        let c = r * x;
+        let (l, u) = (-w - c, w - c);
+        lo = if l > lo { l } else { lo };
+        hi = if u < hi { u } else { hi };
+    }
+    (lo, hi)
+}
+
 /// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
 const RAMP_NODE_TIME: f64 = 0.004;
 
@@ -665,6 +741,8 @@ pub struct MotionWorkspace {
     jerk_before: Vec<f64>,
     jerk_buffers: crate::jerk::JerkBuffers,
     bounds_cache: BoundsCache,
+    /// The joint acceleration bounds of every grid node as [`JointAccelCoefficients`].
+    accel_coefficients: JointAccelCoefficients,
 }
 
 /// The last [`MotionPlanner::accel_bounds`] of every grid node with the `ṡ²` it was computed at
@@ -1228,18 +1306,24 @@ impl<'a> MotionPlanner<'a> {
     fn accel_bounds(&self, ws: &MotionWorkspace, j: usize, x: f64) -> (f64, f64) {
         let dof = ws.dof;
         let margin = self.options.limit_margin;
-        let r = j * dof..(j + 1) * dof;
-        let Some(bounds) = joint_accel_bounds(
-            (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2),
-            &ws.grid_dq[r.clone()],
-            &ws.grid_ddq[r],
-            x,
-            &self.limits.acceleration,
-            margin,
-        ) else {
-            return (1.0, -1.0);
+        let tcp = (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2);
+        let coefficients = &ws.accel_coefficients;
+        let mut bounds = if coefficients.exact[j] {
+            let r = j * dof..(j + 1) * dof;
+            let Some(bounds) = joint_accel_bounds(
+                tcp,
+                &ws.grid_dq[r.clone()],
+                &ws.grid_ddq[r],
+                x,
+                &self.limits.acceleration,
+                margin,
+            ) else {
+                return (1.0, -1.0);
+            };
+            bounds
+        } else {
+            coefficients.bounds(dof, j, tcp, x)
         };
-        let mut bounds = bounds;
         if let Some(tl) = self.torque {
             let speed = x.sqrt();
             for i in 0..dof {
@@ -1314,6 +1398,8 @@ impl<'a> MotionPlanner<'a> {
         let dof = ws.dof;
         let m = ws.grid_s.len();
         let margin = self.options.limit_margin;
+        ws.accel_coefficients
+            .prepare(dof, &ws.grid_dq, &ws.grid_ddq, &self.limits.acceleration, margin);
         ws.grid_xlim.resize(m, 0.0);
         let mut cache = std::mem::take(&mut ws.bounds_cache);
         cache.reset(m);
@@ -1684,5 +1770,77 @@ mod tests {
         }
         // Each outcome occurs often: no limit met, an empty interval, a feasible one.
         assert!(kinds.iter().all(|&k| k > 1_000), "{kinds:?}");
+    }
+
+    /// [`JointAccelCoefficients`] against the loop of [`narrow`]s it replaces: nodes it marks
+    /// `exact` are those where the loop's answer is not an interval of every axis (an axis with
+    /// `|q'|` below the threshold, a limit that is not positive); at every other node each end of
+    /// the interval is within `8 ε (w + |r x|)` of the loop's, the largest over the axes (both
+    /// round `(±limit - q'' x) / q'` of one axis to within a few ulps of those terms), and the
+    /// interval is empty exactly when the loop's is, but within that distance.
+    #[test]
+    fn accel_coefficients_bound_the_narrow_loop() {
+        let mut rng = SmallRng::seed_from_u64(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng.random::<f64>();
+        let mut coefficients = JointAccelCoefficients::default();
+        let (mut fast, mut empty, mut exact, mut moved) = (0usize, 0usize, 0usize, 0usize);
+        let mut worst: f64 = 0.0;
+        for case in 0..2_000 {
+            let dof = [6, 6, 6, 1, 3, 7][case % 6];
+            let nodes = 100;
+            let mut pick = |scale: f64| -> f64 {
+                match (next() * 200.0) as usize {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => (next() - 0.5) * 4e-12,
+                    3..=50 => (next() - 0.5) * scale * 1e-4,
+                    _ => (next() - 0.5) * scale,
+                }
+            };
+            let dq: Vec<f64> = (0..nodes * dof).map(|_| pick(20.0)).collect();
+            let ddq: Vec<f64> = (0..nodes * dof).map(|_| pick(400.0)).collect();
+            let acc: Vec<f64> = (0..dof)
+                .map(|_| if next() < 0.01 { 0.0 } else { next() * 30.0 })
+                .collect();
+            let margin = 0.98;
+            coefficients.prepare(dof, &dq, &ddq, &acc, margin);
+            for j in 0..nodes {
+                let x = if next() < 0.05 { 0.0 } else { next() * 4.0 };
+                let tcp = 30.0 * next();
+                let r = j * dof..(j + 1) * dof;
+                let want = narrow_loop((-tcp, tcp), &dq[r.clone()], &ddq[r.clone()], x, &acc, margin);
+                let must_be_exact = (0..dof).any(|i| acc[i] * margin <= 0.0 || dq[j * dof + i].abs() < 1e-12);
+                assert_eq!(coefficients.exact[j], must_be_exact, "case {case} node {j}");
+                if must_be_exact {
+                    exact += 1;
+                    continue;
+                }
+                let (lo, hi) = want.expect("an interval where every axis moves and has a limit");
+                let (l, h) = coefficients.bounds(dof, j, (-tcp, tcp), x);
+                let tolerance = (0..dof)
+                    .map(|i| {
+                        let k = j * dof + i;
+                        8.0 * f64::EPSILON * (coefficients.half_width[k] + (coefficients.slope[k] * x).abs())
+                    })
+                    .fold(0.0, f64::max);
+                assert!((l - lo).abs() <= tolerance, "case {case} node {j}: lo {l} against {lo}");
+                assert!((h - hi).abs() <= tolerance, "case {case} node {j}: hi {h} against {hi}");
+                if (l > h) != (lo > hi) {
+                    assert!((lo - hi).abs() <= 2.0 * tolerance, "case {case} node {j}");
+                }
+                if l.to_bits() != lo.to_bits() || h.to_bits() != hi.to_bits() {
+                    moved += 1;
+                    worst = worst.max((l - lo).abs().max((h - hi).abs()) / tolerance);
+                }
+                fast += 1;
+                empty += usize::from(lo > hi);
+            }
+        }
+        // Every kind of node occurs often, and the bits do move (so the bound is exercised).
+        assert!(
+            fast > 50_000 && empty > 5_000 && exact > 1_000 && moved > 1_000,
+            "{fast} {empty} {exact} {moved}"
+        );
+        assert!(worst <= 1.0, "{worst}");
     }
 }
