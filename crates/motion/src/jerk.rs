@@ -128,6 +128,13 @@ fn bisect(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) 
 
 /// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
 pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
+    forward_sweep_with(s, x, jerk, true);
+}
+
+/// [`forward_sweep`]; `shortcut` false evaluates the bound at every node (the code the shortcut
+/// replaced, kept for the test that both give the same bits).
+#[inline(always)]
+fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
     let n = x.len();
     if n < 2 {
         return;
@@ -151,7 +158,16 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
         };
         let current = (x[j + 1] - x0) / (2.0 * h);
         let mut acc = current;
-        let b0 = bound(current);
+        // `bound` rises with the segment time, which is at least 0: `floor`, the same operations
+        // on the time 0 (each rounding is monotone), is at most `bound(acc)` for every `acc`,
+        // so an acceleration within it stands without the root and division of `bound`.
+        let half_prev = 0.5 * prev_tau;
+        let floor = f64::max(prev_acc + jerk * half_prev, 0.5 * jerk * half_prev);
+        let b0 = if shortcut && current <= floor {
+            floor
+        } else {
+            bound(current)
+        };
         if current > b0 {
             // bound() falls as acc grows (shorter segment): b0 meets it, `current` does not.
             acc = bisect(b0, current, SWEEP_BISECTIONS, |mid| mid <= bound(mid));
@@ -168,7 +184,13 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
 /// Limits rises of deceleration (going backward) to `jerk` by lowering `x` before them, never
 /// decelerating harder than `lo(j, x_{j+1})`, the caller's most negative feasible acceleration
 /// for segment `j` ending at node `j + 1` at `x_{j+1}`.
-pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(usize, f64) -> f64) {
+pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, lo: impl FnMut(usize, f64) -> f64) {
+    backward_sweep_with(s, x, jerk, lo, true);
+}
+
+/// [`backward_sweep`]; `shortcut` as in [`forward_sweep_with`].
+#[inline(always)]
+fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(usize, f64) -> f64, shortcut: bool) {
     let n = x.len();
     if n < 2 {
         return;
@@ -194,7 +216,15 @@ pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(us
         };
         let current = (x1 - x[j]) / (2.0 * h);
         let mut acc = current;
-        let b0 = bound(current);
+        // `bound` falls as the segment time grows from 0: `ceiling` (time 0, as in
+        // `forward_sweep`) is at least `bound(acc)` for every `acc`.
+        let half_next = 0.5 * next_tau;
+        let ceiling = f64::min(next_acc - jerk * half_next, -0.5 * jerk * half_next);
+        let b0 = if shortcut && current >= ceiling {
+            ceiling
+        } else {
+            bound(current)
+        };
         if current < b0 {
             let ok = bisect(b0, current, SWEEP_BISECTIONS, |mid| mid >= bound(mid));
             // Braking later than the jerk bound asks is braking harder: keep within `lo`.
@@ -335,6 +365,57 @@ mod tests {
                 bisect_one_level(a, b, steps, wiggle).to_bits()
             );
         }
+    }
+
+    /// The sweeps' shortcut (no evaluation of the bound where the acceleration is within its
+    /// value at segment time 0) gives the bits of evaluating it at every node: random profiles
+    /// of rises, drops, plateaus, zeros (stops inside, as after a lowered node) and near-equal
+    /// neighbours, random steps (some zero, a stop's duplicated node) and jerk limits; the
+    /// bisections run at some nodes and the shortcut skips many others.
+    #[test]
+    fn sweep_shortcut_gives_the_bits_of_the_full_sweep() {
+        let mut rng = SmallRng::seed_from_u64(0x6a09_e667_f3bc_c908);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut lowered, mut total) = (0usize, 0usize);
+        for case in 0..3_000 {
+            let n = 2 + case % 300;
+            let mut s = vec![0.0];
+            for _ in 1..n {
+                let step = if uniform() < 0.01 {
+                    0.0
+                } else {
+                    0.004 * (0.2 + uniform())
+                };
+                s.push(s[s.len() - 1] + step);
+            }
+            let mut x = vec![0.0; n];
+            let mut level: f64 = 0.0;
+            for v in x.iter_mut().take(n - 1).skip(1) {
+                level = match (uniform() * 10.0) as usize {
+                    0 => 0.0,
+                    1 => level * (1.0 + 1e-15 * (uniform() - 0.5)),
+                    2..=4 => level,
+                    _ => (level + 0.1 * (uniform() - 0.45)).clamp(0.0, 4.0),
+                };
+                *v = level;
+            }
+            let jerk = [50.0 * 0.95, 5.0, 1e4][case % 3];
+            let lo = |j: usize, x_end: f64| -8.0 - (j as f64 * 0.01) - x_end;
+            let (mut fast, mut full) = (x.clone(), x.clone());
+            forward_sweep_with(&s, &mut fast, jerk, true);
+            forward_sweep_with(&s, &mut full, jerk, false);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&full), "forward, case {case}");
+            let after_forward = fast.clone();
+            backward_sweep_with(&s, &mut fast, jerk, lo, true);
+            backward_sweep_with(&s, &mut full, jerk, lo, false);
+            assert_eq!(bits(&fast), bits(&full), "backward, case {case}");
+            lowered += x.iter().zip(&after_forward).filter(|(a, b)| a != b).count();
+            lowered += after_forward.iter().zip(&fast).filter(|(a, b)| a != b).count();
+            total += 2 * n;
+        }
+        // The sweeps lower some nodes (the bisections run) and leave most alone.
+        assert!(lowered > total / 50 && lowered < total / 2, "{lowered} of {total}");
     }
 
     /// A trapezoid-like profile with a dip: the three passes bring the node jerk under the limit

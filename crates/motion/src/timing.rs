@@ -292,10 +292,11 @@ impl JointAccelCoefficients {
         for (((dq, ddq), (w, r)), exact) in nodes {
             for i in 0..dof {
                 let (a, limit) = (dq[i], acceleration[i] * margin);
-                // `narrow`'s cases that are not an interval: decided by the exact code.
-                *exact |= limit <= 0.0 || a.abs() < 1e-12;
                 w[i] = limit / a.abs();
                 r[i] = ddq[i] / a;
+                // `narrow`'s cases that are not an interval, and values that are not finite
+                // (which `f64::max` would skip): decided by the exact code.
+                *exact |= limit <= 0.0 || a.abs() < 1e-12 || !(w[i].is_finite() && r[i].is_finite());
             }
         }
     }
@@ -306,23 +307,54 @@ impl JointAccelCoefficients {
         let range = j * dof..(j + 1) * dof;
         let (w, r) = (&self.half_width[range.clone()], &self.slope[range]);
         if let (Ok(w), Ok(r)) = (<&[f64; 6]>::try_from(w), <&[f64; 6]>::try_from(r)) {
-            return interval_of_axes(bounds, w, r, x);
+            return interval_of_six_axes(bounds, w, r, x);
         }
-        interval_of_axes(bounds, w, r, x)
+        let (mut lo, mut hi) = bounds;
+        for (&w, &r) in w.iter().zip(r) {
+            let c = r * x;
+            (lo, hi) = (larger(-w - c, lo), smaller(w - c, hi));
+        }
+        (lo, hi)
     }
 }
 
-/// The intersection of `bounds` with every axis's `[-w - r x, w - r x]` (over arrays of known
-/// length, which LLVM unrolls, or slices). A NaN end is ignored, as [`f64::max`] would.
+/// `a` if above `b`, else `b` (one `maxsd`; the operands here are never NaN).
 #[inline(always)]
-fn interval_of_axes<S: AsRef<[f64]> + ?Sized>(bounds: (f64, f64), w: &S, r: &S, x: f64) -> (f64, f64) {
-    let (mut lo, mut hi) = bounds;
-    for (&w, &r) in w.as_ref().iter().zip(r.as_ref()) {
-        let c = r * x;
-        let (l, u) = (-w - c, w - c);
-        lo = if l > lo { l } else { lo };
-        hi = if u < hi { u } else { hi };
+fn larger(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
     }
+}
+
+/// `a` if below `b`, else `b` (one `minsd`).
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The intersection of `bounds` with the six axes' `[-w - r x, w - r x]`: the ends of all six
+/// first (two lanes per instruction), then their largest and smallest in a tree (the same
+/// values as in axis order: a maximum is exact; finite operands, see
+/// [`JointAccelCoefficients::prepare`]).
+#[inline(always)]
+fn interval_of_six_axes(bounds: (f64, f64), w: &[f64; 6], r: &[f64; 6], x: f64) -> (f64, f64) {
+    let c: [f64; 6] = std::array::from_fn(|i| r[i] * x);
+    let l: [f64; 6] = std::array::from_fn(|i| -w[i] - c[i]);
+    let u: [f64; 6] = std::array::from_fn(|i| w[i] - c[i]);
+    let lo = larger(
+        larger(larger(l[0], l[1]), larger(l[2], l[3])),
+        larger(larger(l[4], l[5]), bounds.0),
+    );
+    let hi = smaller(
+        smaller(smaller(u[0], u[1]), smaller(u[2], u[3])),
+        smaller(smaller(u[4], u[5]), bounds.1),
+    );
     (lo, hi)
 }
 
@@ -1644,10 +1676,12 @@ impl<'a> MotionPlanner<'a> {
         let n = (total / dt).floor() as usize;
         // Drop a last regular sample closer than dt/100 to the end: the exact end follows.
         let n_regular = if total - n as f64 * dt < 0.01 * dt { n } else { n + 1 };
-        ws.t.clear();
-        ws.s.clear();
-        ws.sd.clear();
-        ws.q.clear();
+        // Every value below is written (no push per value).
+        let count = n_regular + 1;
+        ws.t.resize(count, 0.0);
+        ws.s.resize(count, 0.0);
+        ws.sd.resize(count, 0.0);
+        ws.q.resize(count * dof, 0.0);
         let mut j = 0;
         ws.tmp.resize(2 * dof, 0.0);
         for k in 0..=n_regular {
@@ -1661,9 +1695,9 @@ impl<'a> MotionPlanner<'a> {
             let a = if h > 0.0 { (v1 - v0) / h } else { 0.0 };
             let tau = (t - ws.grid_t[j]).clamp(0.0, h);
             let s = (s0 + v0 * tau + 0.5 * a * tau * tau).clamp(s0, s1);
-            ws.t.push(t);
-            ws.s.push(s);
-            ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
+            ws.t[k] = t;
+            ws.s[k] = s;
+            ws.sd[k] = if tau >= h { v1 } else { (v0 + a * tau).max(0.0) };
             // Joint values between two IK-solved grid nodes: cubic Hermite in s from the nodes'
             // values and path derivatives (error ~ ds^4, far below the IK tolerance on 4 mm).
             let hs = s1 - s0;
@@ -1675,11 +1709,17 @@ impl<'a> MotionPlanner<'a> {
                 -2.0 * u3 + 3.0 * u2,
                 u3 - u2,
             );
+            let (q0, q1) = (
+                &ws.grid_q[j * dof..(j + 1) * dof],
+                &ws.grid_q[(j + 1) * dof..(j + 2) * dof],
+            );
+            let (dq0, dq1) = (
+                &ws.grid_dq[j * dof..(j + 1) * dof],
+                &ws.grid_dq[(j + 1) * dof..(j + 2) * dof],
+            );
+            let row = &mut ws.q[k * dof..(k + 1) * dof];
             for i in 0..dof {
-                let (a0, a1) = (j * dof + i, (j + 1) * dof + i);
-                ws.q.push(
-                    h00 * ws.grid_q[a0] + h10 * hs * ws.grid_dq[a0] + h01 * ws.grid_q[a1] + h11 * hs * ws.grid_dq[a1],
-                );
+                row[i] = h00 * q0[i] + h10 * hs * dq0[i] + h01 * q1[i] + h11 * hs * dq1[i];
             }
         }
         let _ = wobj_in_base;
@@ -1810,6 +1850,7 @@ mod tests {
                 let r = j * dof..(j + 1) * dof;
                 let want = narrow_loop((-tcp, tcp), &dq[r.clone()], &ddq[r.clone()], x, &acc, margin);
                 let must_be_exact = (0..dof).any(|i| acc[i] * margin <= 0.0 || dq[j * dof + i].abs() < 1e-12);
+                // (Finite inputs: no `exact` node for a value that is not finite.)
                 assert_eq!(coefficients.exact[j], must_be_exact, "case {case} node {j}");
                 if must_be_exact {
                     exact += 1;
