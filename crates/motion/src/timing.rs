@@ -290,14 +290,19 @@ impl JointAccelCoefficients {
             )
             .zip(self.exact.iter_mut());
         for (((dq, ddq), (w, r)), exact) in nodes {
-            for i in 0..dof {
-                let (a, limit) = (dq[i], acceleration[i] * margin);
-                w[i] = limit / a.abs();
-                r[i] = ddq[i] / a;
-                // `narrow`'s cases that are not an interval, and values that are not finite
-                // (which `f64::max` would skip): decided by the exact code.
-                *exact |= limit <= 0.0 || a.abs() < 1e-12 || !(w[i].is_finite() && r[i].is_finite());
-            }
+            // Six axes as arrays of known length (two lanes per instruction), else slices.
+            *exact = match (
+                <&[f64; 6]>::try_from(dq),
+                <&[f64; 6]>::try_from(ddq),
+                <&[f64; 6]>::try_from(acceleration),
+                <&mut [f64; 6]>::try_from(&mut *w),
+                <&mut [f64; 6]>::try_from(&mut *r),
+            ) {
+                (Ok(dq), Ok(ddq), Ok(acceleration), Ok(w), Ok(r)) => {
+                    node_coefficients(dq, ddq, acceleration, margin, w, r)
+                }
+                _ => node_coefficients(dq, ddq, acceleration, margin, w, r),
+            };
         }
     }
 
@@ -316,6 +321,31 @@ impl JointAccelCoefficients {
         }
         (lo, hi)
     }
+}
+
+/// One node's `w` and `r` (see [`JointAccelCoefficients`]); true when the node needs the exact
+/// code: `narrow`'s cases that are not an interval (a limit that is not positive, `|q'|` below its
+/// threshold) and values that are not finite (which `f64::max` would skip). Without
+/// short-circuits, so that the axes run side by side.
+#[inline(always)]
+fn node_coefficients<S: AsRef<[f64]> + AsMut<[f64]> + ?Sized, C: AsRef<[f64]> + ?Sized>(
+    dq: &C,
+    ddq: &C,
+    acceleration: &C,
+    margin: f64,
+    w: &mut S,
+    r: &mut S,
+) -> bool {
+    let (dq, ddq, acceleration) = (dq.as_ref(), ddq.as_ref(), acceleration.as_ref());
+    let (w, r) = (w.as_mut(), r.as_mut());
+    let mut exact = false;
+    for i in 0..w.len() {
+        let (a, limit) = (dq[i], acceleration[i] * margin);
+        w[i] = limit / a.abs();
+        r[i] = ddq[i] / a;
+        exact |= (limit <= 0.0) | (a.abs() < 1e-12) | !(w[i].is_finite() & r[i].is_finite());
+    }
+    exact
 }
 
 /// `a` if above `b`, else `b` (one `maxsd`; the operands here are never NaN).
@@ -1320,9 +1350,10 @@ impl<'a> MotionPlanner<'a> {
         Ok(())
     }
 
-    /// Feasible path acceleration interval at node `j` and `x = ṡ²`; `lo > hi` when none.
-    #[inline]
-    /// [`Self::accel_bounds`] through `cache` (see [`BoundsCache`]).
+    /// [`Self::accel_bounds`] through `cache` (see [`BoundsCache`]), inlined, with the common
+    /// case (joint limits only, at a node of moving axes) evaluated in place: the same
+    /// operations as `accel_bounds` there, so the same bits.
+    #[inline(always)]
     fn accel_bounds_cached(&self, ws: &MotionWorkspace, cache: &mut BoundsCache, j: usize, x: f64) -> (f64, f64) {
         let key = x.to_bits();
         if let Some((k, bounds)) = cache.entries[j] {
@@ -1330,15 +1361,28 @@ impl<'a> MotionPlanner<'a> {
                 return bounds;
             }
         }
-        let bounds = self.accel_bounds(ws, j, x);
+        let coefficients = &ws.accel_coefficients;
+        let bounds = if self.torque.is_none() && !coefficients.exact[j] {
+            coefficients.bounds(ws.dof, j, self.tcp_accel_bounds(), x)
+        } else {
+            self.accel_bounds(ws, j, x)
+        };
         cache.entries[j] = Some((key, bounds));
         bounds
     }
 
+    /// The controller cap on the path acceleration, `[-a_tcp, a_tcp]`.
+    #[inline(always)]
+    fn tcp_accel_bounds(&self) -> (f64, f64) {
+        (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2)
+    }
+
+    /// Feasible path acceleration interval at node `j` and `x = ṡ²`; `lo > hi` when none.
+    #[inline(never)]
     fn accel_bounds(&self, ws: &MotionWorkspace, j: usize, x: f64) -> (f64, f64) {
         let dof = ws.dof;
         let margin = self.options.limit_margin;
-        let tcp = (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2);
+        let tcp = self.tcp_accel_bounds();
         let coefficients = &ws.accel_coefficients;
         let mut bounds = if coefficients.exact[j] {
             let r = j * dof..(j + 1) * dof;
@@ -1849,8 +1893,8 @@ mod tests {
                 let tcp = 30.0 * next();
                 let r = j * dof..(j + 1) * dof;
                 let want = narrow_loop((-tcp, tcp), &dq[r.clone()], &ddq[r.clone()], x, &acc, margin);
+                // (The inputs are finite, so no node is exact for a value that is not.)
                 let must_be_exact = (0..dof).any(|i| acc[i] * margin <= 0.0 || dq[j * dof + i].abs() < 1e-12);
-                // (Finite inputs: no `exact` node for a value that is not finite.)
                 assert_eq!(coefficients.exact[j], must_be_exact, "case {case} node {j}");
                 if must_be_exact {
                     exact += 1;
