@@ -35,6 +35,8 @@ const SWEEP_BISECTIONS: usize = 8;
 #[derive(Clone, Debug, Default)]
 pub struct JerkBuffers {
     phi: Vec<f64>,
+    /// `x + Φ` at every node (the points whose hull the pass takes).
+    lifted: Vec<f64>,
     hull: Vec<usize>,
 }
 
@@ -268,14 +270,16 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
             prev_tau = tau;
         }
     }
-    // Lower convex hull of (s, x + Φ) (monotone chain).
-    let g = |k: usize, x: &[f64], phi: &[f64]| x[k] + phi[k];
+    // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
+    // vertices keep their `x` below, so the values stay those of `x` as given.
+    buf.lifted.clear();
+    buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
+    let g = &buf.lifted[..n];
     buf.hull.clear();
     for k in 0..n {
         while buf.hull.len() >= 2 {
             let (p, q) = (buf.hull[buf.hull.len() - 2], buf.hull[buf.hull.len() - 1]);
-            let cross = (s[q] - s[p]) * (g(k, x, &buf.phi) - g(p, x, &buf.phi))
-                - (g(q, x, &buf.phi) - g(p, x, &buf.phi)) * (s[k] - s[p]);
+            let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
             if cross <= 0.0 {
                 buf.hull.pop();
             } else {
@@ -286,7 +290,7 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     }
     for w in 1..buf.hull.len() {
         let (p, q) = (buf.hull[w - 1], buf.hull[w]);
-        let (gp, gq) = (g(p, x, &buf.phi), g(q, x, &buf.phi));
+        let (gp, gq) = (g[p], g[q]);
         let span = s[q] - s[p];
         if span <= 0.0 {
             continue;

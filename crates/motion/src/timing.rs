@@ -307,7 +307,7 @@ impl JointAccelCoefficients {
     }
 
     /// `bounds` narrowed by node `j`'s axes at `x = ṡ²` (a node not marked `exact`).
-    #[inline]
+    #[inline(always)]
     fn bounds(&self, dof: usize, j: usize, bounds: (f64, f64), x: f64) -> (f64, f64) {
         let range = j * dof..(j + 1) * dof;
         let (w, r) = (&self.half_width[range.clone()], &self.slope[range]);
