@@ -36,6 +36,8 @@ const SWEEP_BISECTIONS: usize = 8;
 #[derive(Clone, Debug, Default)]
 pub struct JerkBuffers {
     phi: Vec<f64>,
+    /// `x + Φ` at every node (the points whose hull the pass takes).
+    lifted: Vec<f64>,
     hull: Vec<usize>,
 }
 
@@ -172,6 +174,13 @@ fn within_factor_two(mut ok: f64, mut bad: f64, keeps: impl Fn(f64) -> bool) -> 
 
 /// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
 pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
+    forward_sweep_with(s, x, jerk, true);
+}
+
+/// [`forward_sweep`]; `shortcut` false evaluates the bound at every node (the code the shortcut
+/// replaced, kept for the test that both give the same bits).
+#[inline(always)]
+fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
     let n = x.len();
     if n < 2 {
         return;
@@ -195,7 +204,16 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
         };
         let current = (x[j + 1] - x0) / (2.0 * h);
         let mut acc = current;
-        let b0 = bound(current);
+        // `bound` rises with the segment time, which is at least 0: `floor`, the same operations
+        // on the time 0 (each rounding is monotone), is at most `bound(acc)` for every `acc`,
+        // so an acceleration within it stands without the root and division of `bound`.
+        let half_prev = 0.5 * prev_tau;
+        let floor = f64::max(prev_acc + jerk * half_prev, 0.5 * jerk * half_prev);
+        let b0 = if shortcut && current <= floor {
+            floor
+        } else {
+            bound(current)
+        };
         if current > b0 {
             // bound() falls as acc grows (shorter segment): b0 meets it, `current` does not.
             let keeps = |mid: f64| mid <= bound(mid);
@@ -214,7 +232,13 @@ pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
 /// Limits rises of deceleration (going backward) to `jerk` by lowering `x` before them, never
 /// decelerating harder than `lo(j, x_{j+1})`, the caller's most negative feasible acceleration
 /// for segment `j` ending at node `j + 1` at `x_{j+1}`.
-pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(usize, f64) -> f64) {
+pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, lo: impl FnMut(usize, f64) -> f64) {
+    backward_sweep_with(s, x, jerk, lo, true);
+}
+
+/// [`backward_sweep`]; `shortcut` as in [`forward_sweep_with`].
+#[inline(always)]
+fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(usize, f64) -> f64, shortcut: bool) {
     let n = x.len();
     if n < 2 {
         return;
@@ -240,7 +264,15 @@ pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(us
         };
         let current = (x1 - x[j]) / (2.0 * h);
         let mut acc = current;
-        let b0 = bound(current);
+        // `bound` falls as the segment time grows from 0: `ceiling` (time 0, as in
+        // `forward_sweep`) is at least `bound(acc)` for every `acc`.
+        let half_next = 0.5 * next_tau;
+        let ceiling = f64::min(next_acc - jerk * half_next, -0.5 * jerk * half_next);
+        let b0 = if shortcut && current >= ceiling {
+            ceiling
+        } else {
+            bound(current)
+        };
         if current < b0 {
             let keeps = |mid: f64| mid >= bound(mid);
             let (ok, bad) = within_factor_two(b0, current, keeps);
@@ -286,14 +318,16 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
             prev_tau = tau;
         }
     }
-    // Lower convex hull of (s, x + Φ) (monotone chain).
-    let g = |k: usize, x: &[f64], phi: &[f64]| x[k] + phi[k];
+    // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
+    // vertices keep their `x` below, so the values stay those of `x` as given.
+    buf.lifted.clear();
+    buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
+    let g = &buf.lifted[..n];
     buf.hull.clear();
     for k in 0..n {
         while buf.hull.len() >= 2 {
             let (p, q) = (buf.hull[buf.hull.len() - 2], buf.hull[buf.hull.len() - 1]);
-            let cross = (s[q] - s[p]) * (g(k, x, &buf.phi) - g(p, x, &buf.phi))
-                - (g(q, x, &buf.phi) - g(p, x, &buf.phi)) * (s[k] - s[p]);
+            let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
             if cross <= 0.0 {
                 buf.hull.pop();
             } else {
@@ -304,7 +338,7 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     }
     for w in 1..buf.hull.len() {
         let (p, q) = (buf.hull[w - 1], buf.hull[w]);
-        let (gp, gq) = (g(p, x, &buf.phi), g(q, x, &buf.phi));
+        let (gp, gq) = (g[p], g[q]);
         let span = s[q] - s[p];
         if span <= 0.0 {
             continue;
@@ -383,6 +417,57 @@ mod tests {
                 bisect_one_level(a, b, steps, wiggle).to_bits()
             );
         }
+    }
+
+    /// The sweeps' shortcut (no evaluation of the bound where the acceleration is within its
+    /// value at segment time 0) gives the bits of evaluating it at every node: random profiles
+    /// of rises, drops, plateaus, zeros (stops inside, as after a lowered node) and near-equal
+    /// neighbours, random steps (some zero, a stop's duplicated node) and jerk limits; the
+    /// bisections run at some nodes and the shortcut skips many others.
+    #[test]
+    fn sweep_shortcut_gives_the_bits_of_the_full_sweep() {
+        let mut rng = SmallRng::seed_from_u64(0x6a09_e667_f3bc_c908);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut lowered, mut total) = (0usize, 0usize);
+        for case in 0..3_000 {
+            let n = 2 + case % 300;
+            let mut s = vec![0.0];
+            for _ in 1..n {
+                let step = if uniform() < 0.01 {
+                    0.0
+                } else {
+                    0.004 * (0.2 + uniform())
+                };
+                s.push(s[s.len() - 1] + step);
+            }
+            let mut x = vec![0.0; n];
+            let mut level: f64 = 0.0;
+            for v in x.iter_mut().take(n - 1).skip(1) {
+                level = match (uniform() * 10.0) as usize {
+                    0 => 0.0,
+                    1 => level * (1.0 + 1e-15 * (uniform() - 0.5)),
+                    2..=4 => level,
+                    _ => (level + 0.1 * (uniform() - 0.45)).clamp(0.0, 4.0),
+                };
+                *v = level;
+            }
+            let jerk = [50.0 * 0.95, 5.0, 1e4][case % 3];
+            let lo = |j: usize, x_end: f64| -8.0 - (j as f64 * 0.01) - x_end;
+            let (mut fast, mut full) = (x.clone(), x.clone());
+            forward_sweep_with(&s, &mut fast, jerk, true);
+            forward_sweep_with(&s, &mut full, jerk, false);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&full), "forward, case {case}");
+            let after_forward = fast.clone();
+            backward_sweep_with(&s, &mut fast, jerk, lo, true);
+            backward_sweep_with(&s, &mut full, jerk, lo, false);
+            assert_eq!(bits(&fast), bits(&full), "backward, case {case}");
+            lowered += x.iter().zip(&after_forward).filter(|(a, b)| a != b).count();
+            lowered += after_forward.iter().zip(&fast).filter(|(a, b)| a != b).count();
+            total += 2 * n;
+        }
+        // The sweeps lower some nodes (the bisections run) and leave most alone.
+        assert!(lowered > total / 50 && lowered < total / 2, "{lowered} of {total}");
     }
 
     /// A trapezoid-like profile with a dip: the three passes bring the node jerk under the limit

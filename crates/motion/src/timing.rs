@@ -250,6 +250,144 @@ fn axes_accel_bounds<S: AsRef<[f64]> + ?Sized>(
     (!empty).then_some((lo, hi))
 }
 
+/// The joint acceleration limits of every timing node, prepared once per profile so that
+/// [`MotionPlanner::accel_bounds`] costs a few multiply-adds instead of two divisions per axis.
+/// Axis `i` of node `j` bounds `s̈` to `[-w - r x, w - r x]` at `x = ṡ²`, with `w = margin ·
+/// acceleration_i / |q'_i|` and `r = q''_i / q'_i` (the same interval as [`narrow`]'s `((∓limit -
+/// q''_i x) / q'_i)`, rounded differently: within a few ulps of the terms `w` and `r x`, see
+/// the test `accel_coefficients_bound_the_narrow_loop`). A node with an axis whose `|q'|` is
+/// below [`narrow`]'s threshold, or a limit that is not positive, is marked `exact`: its bounds
+/// come from [`joint_accel_bounds`] as before.
+#[derive(Clone, Debug, Default)]
+struct JointAccelCoefficients {
+    /// `w` per node and axis (node-major).
+    half_width: Vec<f64>,
+    /// `r` per node and axis (node-major).
+    slope: Vec<f64>,
+    /// Per node: use [`joint_accel_bounds`] (an axis that does not move, or no positive limit).
+    exact: Vec<bool>,
+}
+
+impl JointAccelCoefficients {
+    /// The coefficients of `m` nodes of `dof` axes from the path derivatives `dq`, `ddq`
+    /// (node-major) and the limits `acceleration · margin`.
+    fn prepare(&mut self, dof: usize, dq: &[f64], ddq: &[f64], acceleration: &[f64], margin: f64) {
+        let m = dq.len() / dof.max(1);
+        self.half_width.resize(m * dof, 0.0);
+        self.slope.resize(m * dof, 0.0);
+        self.exact.clear();
+        self.exact.resize(m, false);
+        if dof == 0 {
+            return;
+        }
+        let nodes = dq
+            .chunks_exact(dof)
+            .zip(ddq.chunks_exact(dof))
+            .zip(
+                self.half_width
+                    .chunks_exact_mut(dof)
+                    .zip(self.slope.chunks_exact_mut(dof)),
+            )
+            .zip(self.exact.iter_mut());
+        for (((dq, ddq), (w, r)), exact) in nodes {
+            // Six axes as arrays of known length (two lanes per instruction), else slices.
+            *exact = match (
+                <&[f64; 6]>::try_from(dq),
+                <&[f64; 6]>::try_from(ddq),
+                <&[f64; 6]>::try_from(acceleration),
+                <&mut [f64; 6]>::try_from(&mut *w),
+                <&mut [f64; 6]>::try_from(&mut *r),
+            ) {
+                (Ok(dq), Ok(ddq), Ok(acceleration), Ok(w), Ok(r)) => {
+                    node_coefficients(dq, ddq, acceleration, margin, w, r)
+                }
+                _ => node_coefficients(dq, ddq, acceleration, margin, w, r),
+            };
+        }
+    }
+
+    /// `bounds` narrowed by node `j`'s axes at `x = ṡ²` (a node not marked `exact`).
+    #[inline(always)]
+    fn bounds(&self, dof: usize, j: usize, bounds: (f64, f64), x: f64) -> (f64, f64) {
+        let range = j * dof..(j + 1) * dof;
+        let (w, r) = (&self.half_width[range.clone()], &self.slope[range]);
+        if let (Ok(w), Ok(r)) = (<&[f64; 6]>::try_from(w), <&[f64; 6]>::try_from(r)) {
+            return interval_of_six_axes(bounds, w, r, x);
+        }
+        let (mut lo, mut hi) = bounds;
+        for (&w, &r) in w.iter().zip(r) {
+            let c = r * x;
+            (lo, hi) = (larger(-w - c, lo), smaller(w - c, hi));
+        }
+        (lo, hi)
+    }
+}
+
+/// One node's `w` and `r` (see [`JointAccelCoefficients`]); true when the node needs the exact
+/// code: `narrow`'s cases that are not an interval (a limit that is not positive, `|q'|` below its
+/// threshold) and values that are not finite (which `f64::max` would skip). Without
+/// short-circuits, so that the axes run side by side.
+#[inline(always)]
+fn node_coefficients<S: AsRef<[f64]> + AsMut<[f64]> + ?Sized, C: AsRef<[f64]> + ?Sized>(
+    dq: &C,
+    ddq: &C,
+    acceleration: &C,
+    margin: f64,
+    w: &mut S,
+    r: &mut S,
+) -> bool {
+    let (dq, ddq, acceleration) = (dq.as_ref(), ddq.as_ref(), acceleration.as_ref());
+    let (w, r) = (w.as_mut(), r.as_mut());
+    let mut exact = false;
+    for i in 0..w.len() {
+        let (a, limit) = (dq[i], acceleration[i] * margin);
+        w[i] = limit / a.abs();
+        r[i] = ddq[i] / a;
+        exact |= (limit <= 0.0) | (a.abs() < 1e-12) | !(w[i].is_finite() & r[i].is_finite());
+    }
+    exact
+}
+
+/// `a` if above `b`, else `b` (one `maxsd`; the operands here are never NaN).
+#[inline(always)]
+fn larger(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `a` if below `b`, else `b` (one `minsd`).
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The intersection of `bounds` with the six axes' `[-w - r x, w - r x]`: the ends of all six
+/// first (two lanes per instruction), then their largest and smallest in a tree (the same
+/// values as in axis order: a maximum is exact; finite operands, see
+/// [`JointAccelCoefficients::prepare`]).
+#[inline(always)]
+fn interval_of_six_axes(bounds: (f64, f64), w: &[f64; 6], r: &[f64; 6], x: f64) -> (f64, f64) {
+    let c: [f64; 6] = std::array::from_fn(|i| r[i] * x);
+    let l: [f64; 6] = std::array::from_fn(|i| -w[i] - c[i]);
+    let u: [f64; 6] = std::array::from_fn(|i| w[i] - c[i]);
+    let lo = larger(
+        larger(larger(l[0], l[1]), larger(l[2], l[3])),
+        larger(larger(l[4], l[5]), bounds.0),
+    );
+    let hi = smaller(
+        smaller(smaller(u[0], u[1]), smaller(u[2], u[3])),
+        smaller(smaller(u[4], u[5]), bounds.1),
+    );
+    (lo, hi)
+}
+
 /// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
 const RAMP_NODE_TIME: f64 = 0.004;
 
@@ -665,6 +803,8 @@ pub struct MotionWorkspace {
     jerk_before: Vec<f64>,
     jerk_buffers: crate::jerk::JerkBuffers,
     bounds_cache: BoundsCache,
+    /// The joint acceleration bounds of every grid node as [`JointAccelCoefficients`].
+    accel_coefficients: JointAccelCoefficients,
 }
 
 /// The last [`MotionPlanner::accel_bounds`] of every grid node with the `ṡ²` it was computed at
@@ -1210,9 +1350,10 @@ impl<'a> MotionPlanner<'a> {
         Ok(())
     }
 
-    /// Feasible path acceleration interval at node `j` and `x = ṡ²`; `lo > hi` when none.
-    #[inline]
-    /// [`Self::accel_bounds`] through `cache` (see [`BoundsCache`]).
+    /// [`Self::accel_bounds`] through `cache` (see [`BoundsCache`]), inlined, with the common
+    /// case (joint limits only, at a node of moving axes) evaluated in place: the same
+    /// operations as `accel_bounds` there, so the same bits.
+    #[inline(always)]
     fn accel_bounds_cached(&self, ws: &MotionWorkspace, cache: &mut BoundsCache, j: usize, x: f64) -> (f64, f64) {
         let key = x.to_bits();
         if let Some((k, bounds)) = cache.entries[j] {
@@ -1220,26 +1361,45 @@ impl<'a> MotionPlanner<'a> {
                 return bounds;
             }
         }
-        let bounds = self.accel_bounds(ws, j, x);
+        let coefficients = &ws.accel_coefficients;
+        let bounds = if self.torque.is_none() && !coefficients.exact[j] {
+            coefficients.bounds(ws.dof, j, self.tcp_accel_bounds(), x)
+        } else {
+            self.accel_bounds(ws, j, x)
+        };
         cache.entries[j] = Some((key, bounds));
         bounds
     }
 
+    /// The controller cap on the path acceleration, `[-a_tcp, a_tcp]`.
+    #[inline(always)]
+    fn tcp_accel_bounds(&self) -> (f64, f64) {
+        (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2)
+    }
+
+    /// Feasible path acceleration interval at node `j` and `x = ṡ²`; `lo > hi` when none.
+    #[inline(never)]
     fn accel_bounds(&self, ws: &MotionWorkspace, j: usize, x: f64) -> (f64, f64) {
         let dof = ws.dof;
         let margin = self.options.limit_margin;
-        let r = j * dof..(j + 1) * dof;
-        let Some(bounds) = joint_accel_bounds(
-            (-self.options.tcp_acceleration_m_s2, self.options.tcp_acceleration_m_s2),
-            &ws.grid_dq[r.clone()],
-            &ws.grid_ddq[r],
-            x,
-            &self.limits.acceleration,
-            margin,
-        ) else {
-            return (1.0, -1.0);
+        let tcp = self.tcp_accel_bounds();
+        let coefficients = &ws.accel_coefficients;
+        let mut bounds = if coefficients.exact[j] {
+            let r = j * dof..(j + 1) * dof;
+            let Some(bounds) = joint_accel_bounds(
+                tcp,
+                &ws.grid_dq[r.clone()],
+                &ws.grid_ddq[r],
+                x,
+                &self.limits.acceleration,
+                margin,
+            ) else {
+                return (1.0, -1.0);
+            };
+            bounds
+        } else {
+            coefficients.bounds(dof, j, tcp, x)
         };
-        let mut bounds = bounds;
         if let Some(tl) = self.torque {
             let speed = x.sqrt();
             for i in 0..dof {
@@ -1314,6 +1474,8 @@ impl<'a> MotionPlanner<'a> {
         let dof = ws.dof;
         let m = ws.grid_s.len();
         let margin = self.options.limit_margin;
+        ws.accel_coefficients
+            .prepare(dof, &ws.grid_dq, &ws.grid_ddq, &self.limits.acceleration, margin);
         ws.grid_xlim.resize(m, 0.0);
         let mut cache = std::mem::take(&mut ws.bounds_cache);
         cache.reset(m);
@@ -1558,10 +1720,12 @@ impl<'a> MotionPlanner<'a> {
         let n = (total / dt).floor() as usize;
         // Drop a last regular sample closer than dt/100 to the end: the exact end follows.
         let n_regular = if total - n as f64 * dt < 0.01 * dt { n } else { n + 1 };
-        ws.t.clear();
-        ws.s.clear();
-        ws.sd.clear();
-        ws.q.clear();
+        // Every value below is written (no push per value).
+        let count = n_regular + 1;
+        ws.t.resize(count, 0.0);
+        ws.s.resize(count, 0.0);
+        ws.sd.resize(count, 0.0);
+        ws.q.resize(count * dof, 0.0);
         let mut j = 0;
         ws.tmp.resize(2 * dof, 0.0);
         for k in 0..=n_regular {
@@ -1575,9 +1739,9 @@ impl<'a> MotionPlanner<'a> {
             let a = if h > 0.0 { (v1 - v0) / h } else { 0.0 };
             let tau = (t - ws.grid_t[j]).clamp(0.0, h);
             let s = (s0 + v0 * tau + 0.5 * a * tau * tau).clamp(s0, s1);
-            ws.t.push(t);
-            ws.s.push(s);
-            ws.sd.push(if tau >= h { v1 } else { (v0 + a * tau).max(0.0) });
+            ws.t[k] = t;
+            ws.s[k] = s;
+            ws.sd[k] = if tau >= h { v1 } else { (v0 + a * tau).max(0.0) };
             // Joint values between two IK-solved grid nodes: cubic Hermite in s from the nodes'
             // values and path derivatives (error ~ ds^4, far below the IK tolerance on 4 mm).
             let hs = s1 - s0;
@@ -1589,11 +1753,17 @@ impl<'a> MotionPlanner<'a> {
                 -2.0 * u3 + 3.0 * u2,
                 u3 - u2,
             );
+            let (q0, q1) = (
+                &ws.grid_q[j * dof..(j + 1) * dof],
+                &ws.grid_q[(j + 1) * dof..(j + 2) * dof],
+            );
+            let (dq0, dq1) = (
+                &ws.grid_dq[j * dof..(j + 1) * dof],
+                &ws.grid_dq[(j + 1) * dof..(j + 2) * dof],
+            );
+            let row = &mut ws.q[k * dof..(k + 1) * dof];
             for i in 0..dof {
-                let (a0, a1) = (j * dof + i, (j + 1) * dof + i);
-                ws.q.push(
-                    h00 * ws.grid_q[a0] + h10 * hs * ws.grid_dq[a0] + h01 * ws.grid_q[a1] + h11 * hs * ws.grid_dq[a1],
-                );
+                row[i] = h00 * q0[i] + h10 * hs * dq0[i] + h01 * q1[i] + h11 * hs * dq1[i];
             }
         }
         let _ = wobj_in_base;
@@ -1684,5 +1854,78 @@ mod tests {
         }
         // Each outcome occurs often: no limit met, an empty interval, a feasible one.
         assert!(kinds.iter().all(|&k| k > 1_000), "{kinds:?}");
+    }
+
+    /// [`JointAccelCoefficients`] against the loop of [`narrow`]s it replaces: nodes it marks
+    /// `exact` are those where the loop's answer is not an interval of every axis (an axis with
+    /// `|q'|` below the threshold, a limit that is not positive); at every other node each end of
+    /// the interval is within `8 ε (w + |r x|)` of the loop's, the largest over the axes (both
+    /// round `(±limit - q'' x) / q'` of one axis to within a few ulps of those terms), and the
+    /// interval is empty exactly when the loop's is, but within that distance.
+    #[test]
+    fn accel_coefficients_bound_the_narrow_loop() {
+        let mut rng = SmallRng::seed_from_u64(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng.random::<f64>();
+        let mut coefficients = JointAccelCoefficients::default();
+        let (mut fast, mut empty, mut exact, mut moved) = (0usize, 0usize, 0usize, 0usize);
+        let mut worst: f64 = 0.0;
+        for case in 0..2_000 {
+            let dof = [6, 6, 6, 1, 3, 7][case % 6];
+            let nodes = 100;
+            let mut pick = |scale: f64| -> f64 {
+                match (next() * 200.0) as usize {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => (next() - 0.5) * 4e-12,
+                    3..=50 => (next() - 0.5) * scale * 1e-4,
+                    _ => (next() - 0.5) * scale,
+                }
+            };
+            let dq: Vec<f64> = (0..nodes * dof).map(|_| pick(20.0)).collect();
+            let ddq: Vec<f64> = (0..nodes * dof).map(|_| pick(400.0)).collect();
+            let acc: Vec<f64> = (0..dof)
+                .map(|_| if next() < 0.01 { 0.0 } else { next() * 30.0 })
+                .collect();
+            let margin = 0.98;
+            coefficients.prepare(dof, &dq, &ddq, &acc, margin);
+            for j in 0..nodes {
+                let x = if next() < 0.05 { 0.0 } else { next() * 4.0 };
+                let tcp = 30.0 * next();
+                let r = j * dof..(j + 1) * dof;
+                let want = narrow_loop((-tcp, tcp), &dq[r.clone()], &ddq[r.clone()], x, &acc, margin);
+                // (The inputs are finite, so no node is exact for a value that is not.)
+                let must_be_exact = (0..dof).any(|i| acc[i] * margin <= 0.0 || dq[j * dof + i].abs() < 1e-12);
+                assert_eq!(coefficients.exact[j], must_be_exact, "case {case} node {j}");
+                if must_be_exact {
+                    exact += 1;
+                    continue;
+                }
+                let (lo, hi) = want.expect("an interval where every axis moves and has a limit");
+                let (l, h) = coefficients.bounds(dof, j, (-tcp, tcp), x);
+                let tolerance = (0..dof)
+                    .map(|i| {
+                        let k = j * dof + i;
+                        8.0 * f64::EPSILON * (coefficients.half_width[k] + (coefficients.slope[k] * x).abs())
+                    })
+                    .fold(0.0, f64::max);
+                assert!((l - lo).abs() <= tolerance, "case {case} node {j}: lo {l} against {lo}");
+                assert!((h - hi).abs() <= tolerance, "case {case} node {j}: hi {h} against {hi}");
+                if (l > h) != (lo > hi) {
+                    assert!((lo - hi).abs() <= 2.0 * tolerance, "case {case} node {j}");
+                }
+                if l.to_bits() != lo.to_bits() || h.to_bits() != hi.to_bits() {
+                    moved += 1;
+                    worst = worst.max((l - lo).abs().max((h - hi).abs()) / tolerance);
+                }
+                fast += 1;
+                empty += usize::from(lo > hi);
+            }
+        }
+        // Every kind of node occurs often, and the bits do move (so the bound is exercised).
+        assert!(
+            fast > 50_000 && empty > 5_000 && exact > 1_000 && moved > 1_000,
+            "{fast} {empty} {exact} {moved}"
+        );
+        assert!(worst <= 1.0, "{worst}");
     }
 }
