@@ -665,8 +665,8 @@ mod tests {
             let mut q = [0.25; LANES];
             q[..chunk.len()].copy_from_slice(chunk);
             let (s, c) = sin_cos_lanes(&q);
-            for l in 0..LANES {
-                let (want_s, want_c) = q[l].sin_cos();
+            for (l, q_l) in q.iter().enumerate() {
+                let (want_s, want_c) = q_l.sin_cos();
                 for (got, want) in [(s.0[l], want_s), (c.0[l], want_c)] {
                     let (d, e) = (ulps(got, want), (got - want).abs());
                     by_ulps[(d as usize).min(3)] += 1;
@@ -675,7 +675,7 @@ mod tests {
                         // Written so that a NaN is outside.
                         let near_zero_bound_holds = e <= SIN_COS_MAX_ABS_NEAR_ZERO;
                         if !near_zero_bound_holds && outside.is_none() {
-                            outside = Some((q[l], got, want));
+                            outside = Some((*q_l, got, want));
                         }
                     }
                 }
