@@ -256,15 +256,15 @@ fn axes_accel_bounds<S: AsRef<[f64]> + ?Sized>(
 /// acceleration_i / |q'_i|` and `r = q''_i / q'_i` (the same interval as [`narrow`]'s `((∓limit -
 /// q''_i x) / q'_i)`, rounded differently: within a few ulps of the terms `w` and `r x`, see
 /// the test `accel_coefficients_bound_the_narrow_loop`). A node with an axis whose `|q'|` is
-/// below [`narrow`]'s threshold, or a limit that is not positive, is marked `exact`: its bounds
-/// come from [`joint_accel_bounds`] as before.
+/// below [`narrow`]'s threshold, a limit that is not positive or a `w` or `r` that is not finite
+/// is marked `exact`: its bounds come from [`joint_accel_bounds`] as before.
 #[derive(Clone, Debug, Default)]
 struct JointAccelCoefficients {
     /// `w` per node and axis (node-major).
     half_width: Vec<f64>,
     /// `r` per node and axis (node-major).
     slope: Vec<f64>,
-    /// Per node: use [`joint_accel_bounds`] (an axis that does not move, or no positive limit).
+    /// Per node: use [`joint_accel_bounds`] (see above).
     exact: Vec<bool>,
 }
 
