@@ -11,6 +11,7 @@ pub mod cell;
 pub mod model;
 pub mod obb;
 pub mod shape;
+pub mod sweep;
 
 pub use cell::Cell;
 pub use model::{
@@ -18,3 +19,4 @@ pub use model::{
     CollisionData, CollisionError, CollisionModel, CollisionStats, Contact, DisabledPair, MAX_ALLOWED_PAIR_SAMPLES,
     MAX_CLEARANCE_M, MIN_ALLOWED_PAIR_SAMPLES,
 };
+pub use sweep::SweepStats;

@@ -76,6 +76,9 @@ pub struct CollisionModel {
     dof: usize,
     /// The robot's side branches driven by `<mimic>`, parents first (empty for most robots).
     sides: Vec<SideFrame>,
+    /// `|z × axis 1|` in the base frame for a revolute first joint (0 when it is vertical), else
+    /// 1: the share of a point's motion about axis 1 that can be vertical (see the sweep).
+    pub(crate) first_axis_tilt: f64,
 }
 
 /// How a side branch's frame follows the chain: `parent_frame ∘ origin ∘ motion(m q[driver] + o)`.
@@ -104,10 +107,12 @@ pub struct CollisionData {
     side_in_base: Vec<Pose>,
     pub stats: CollisionStats,
     /// Box frame of every body's OBB in the base frame, set per configuration.
-    obb_world: Vec<Pose>,
+    pub(crate) obb_world: Vec<Pose>,
     /// The same in parry's form, converted only for boxes that reach the SAT test.
     obb_pose: Vec<PPose>,
     obb_pose_ready: Vec<bool>,
+    /// Scratch of the sweep along a sampled motion ([`CollisionModel::sweep_next`]).
+    pub(crate) sweep: crate::sweep::SweepData,
 }
 
 impl CollisionModel {
@@ -244,6 +249,13 @@ impl CollisionModel {
             clearance,
             dof: robot.dof(),
             sides,
+            first_axis_tilt: match robot.joints.first() {
+                Some(j) if j.kind == JointKind::Revolute => {
+                    let axis = j.origin_in_parent.rotation * j.axis.vector().normalize();
+                    nalgebra::Vector3::z().cross(&axis).norm().min(1.0)
+                }
+                _ => 1.0,
+            },
         })
     }
 
@@ -255,6 +267,7 @@ impl CollisionModel {
             obb_world: vec![Pose::IDENTITY; self.bodies.len()],
             obb_pose: vec![PPose::IDENTITY; self.bodies.len()],
             obb_pose_ready: vec![false; self.bodies.len()],
+            sweep: Default::default(),
         }
     }
 
@@ -304,7 +317,7 @@ impl CollisionModel {
 
     /// Places every body's OBB for the configuration in `data.body_in_base`.
     #[inline]
-    fn pose_boxes(&self, data: &mut CollisionData) {
+    pub(crate) fn pose_boxes(&self, data: &mut CollisionData) {
         for (i, b) in self.bodies.iter().enumerate() {
             data.obb_world[i] = self.frame_in_base(data, b.frame).compose(&b.obb.box_in_body);
             data.obb_pose_ready[i] = false;
@@ -452,6 +465,11 @@ impl CollisionModel {
             }
         }
         None
+    }
+
+    /// Joints of the robot.
+    pub(crate) fn dof(&self) -> usize {
+        self.dof
     }
 
     /// Whether [`clear_within`](Self::clear_within) can clear a stretch of motion: not with side
@@ -643,7 +661,7 @@ fn shapes_collide(a: &[PlacedShape], a_frame: &Pose, b: &[PlacedShape], b_frame:
 
 /// Added to every margin of [`CollisionModel::clear_within`] (m): a contact exactly at the
 /// inflated threshold is not ruled out by rounding.
-const MARGIN_SLACK_M: f64 = 1e-9;
+pub(crate) const MARGIN_SLACK_M: f64 = 1e-9;
 
 /// Some shape of one set is within `gap` (m, distance at most `gap`) of some shape of the other.
 fn shapes_within(a: &[PlacedShape], a_frame: &Pose, b: &[PlacedShape], b_frame: &Pose, gap: f64) -> bool {
@@ -663,8 +681,26 @@ fn shapes_within(a: &[PlacedShape], a_frame: &Pose, b: &[PlacedShape], b_frame: 
 /// of the box is at most the lengths of the fixed offsets from joint `j` to the body's frame
 /// (a prismatic joint in between adds its largest travel) plus the box's reach from the frame's
 /// origin; a prismatic joint `j` itself moves every point by its own travel (1 m per m).
+///
+/// The body's own joint (`j == frame`, revolute) turns it about an axis fixed in its frame: there
+/// the bound is the box's largest distance from that axis (at a corner: the distance from a line
+/// is convex), no more than the reach from the origin and much less for a body stretched along
+/// its axis (a tool about axis 6).
 fn lever_arms(robot: &Robot, frame: usize, obb: &Obb) -> Vec<f64> {
     let reach_from_frame = obb.box_in_body.translation.norm() + obb.half_extents.norm();
+    let h = obb.half_extents;
+    let corners = (0..8).map(|c| {
+        let sign = |bit: usize| if c & bit == 0 { 1.0 } else { -1.0 };
+        obb.box_in_body
+            .transform_point(&nalgebra::Vector3::new(sign(1) * h.x, sign(2) * h.y, sign(4) * h.z))
+    });
+    let own_axis_reach = match frame.checked_sub(1).map(|k| &robot.joints[k]) {
+        Some(j) if j.kind == JointKind::Revolute => {
+            let axis = j.axis.vector().normalize();
+            corners.map(|p| axis.cross(&p).norm()).fold(0.0, f64::max)
+        }
+        _ => f64::INFINITY,
+    };
     let joints = &robot.joints;
     let offset = |k: usize| {
         // Joint k (1-based): from body k-1's frame to body k's frame.
@@ -683,7 +719,12 @@ fn lever_arms(robot: &Robot, frame: usize, obb: &Obb) -> Vec<f64> {
                 1.0
             } else {
                 // Joint j's origin is body j's frame origin; the offsets of joints j+1..=frame follow.
-                (j + 1..=frame).map(offset).sum::<f64>() + reach_from_frame
+                let reach = (j + 1..=frame).map(offset).sum::<f64>() + reach_from_frame;
+                if j == frame {
+                    reach.min(own_axis_reach)
+                } else {
+                    reach
+                }
             }
         })
         .collect()

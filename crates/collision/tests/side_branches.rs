@@ -145,6 +145,14 @@ fn the_check_and_the_pair_sampling_see_the_moved_branch() {
     chain.body_poses(&[0.3, 0.0], &mut d.body_in_base).unwrap();
     m.pose_side_branches(&[0.3, 0.0], &mut d).unwrap();
     assert!(!m.clear_within(&mut d, &[0.0, 0.0]));
+    // Nor does the sweep along a sampled motion: it hands back every sample, even standing still.
+    let qs = vec![vec![0.3, 0.0]; 4];
+    let flat = qs.concat();
+    m.sweep_begin(&flat, &mut d).unwrap();
+    for k in 0..4 {
+        assert_eq!(m.sweep_next(&chain, k, &flat, &mut d).unwrap(), k);
+    }
+    assert_eq!(m.sweep_next(&chain, 4, &flat, &mut d).unwrap(), 4);
     // The sampled allowed pairs: link_arm x link_2 is sometimes in contact, so it stays checked.
     let allowed = sample_allowed_pairs(&r, 0.0, MIN_ALLOWED_PAIR_SAMPLES).unwrap();
     let named = |p: &DisabledPair, a: &str, b: &str| (p.a == a && p.b == b) || (p.a == b && p.b == a);

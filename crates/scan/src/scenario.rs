@@ -150,18 +150,7 @@ pub struct Workspace {
     q: Vec<f64>,
     /// Controller samples of the paths timed since [`Workspace::take_samples_timed`].
     samples_timed: u64,
-    /// Collision sweep: the largest joint excursion (rad or m) from a block's centre sample.
-    sweep_dq: Vec<f64>,
 }
-
-/// Controller samples per block of the collision sweep ([`Scenario::collision_along`]): each
-/// block is first checked once, at its centre sample with every body inflated by how far it can
-/// move within the block; only a block that check cannot clear is split in halves.
-const COLLISION_BLOCK_SAMPLES: usize = 16;
-
-/// Blocks of at most this many samples are checked sample by sample (splitting further costs
-/// more than it saves).
-const COLLISION_DIRECT_SAMPLES: usize = 2;
 
 impl Workspace {
     /// The controller samples of every path timed with this workspace since the last call (each
@@ -313,7 +302,6 @@ impl Scenario {
             collision: self.collision.new_data(),
             seed: vec![0.0; n],
             q: vec![0.0; n],
-            sweep_dq: vec![0.0; n],
             samples_timed: 0,
         }
     }
@@ -469,13 +457,12 @@ impl Scenario {
 
     /// Collision at every controller sample of the timed path in `ws.motion`: the first sample in
     /// contact is rejected, the same sample and contact as [`Self::collision_at_every_sample`]
-    /// finds. Blocks of [`COLLISION_BLOCK_SAMPLES`] are cleared by one check at their centre
-    /// sample with every threshold raised by how far the bodies can move within the block's
-    /// joint excursions ([`CollisionModel::clear_within`]): a sample of the block in contact would
-    /// make that check fail. A block it cannot clear is split in halves, in order, down to single
-    /// samples checked as in [`Self::collision_at_every_sample`].
+    /// finds. The sweep ([`CollisionModel::sweep_next`]) proves most samples clear from a few
+    /// anchor samples (each distance the check tests, bounded at an anchor, stays clear while the
+    /// bodies' motion margin from there stays below it); only the samples it cannot clear are
+    /// checked, in order, as in [`Self::collision_at_every_sample`].
     ///
-    /// [`CollisionModel::clear_within`]: ps_collision::CollisionModel::clear_within
+    /// [`CollisionModel::sweep_next`]: ps_collision::CollisionModel::sweep_next
     pub fn collision_along(&self, ws: &mut Workspace) -> Result<(), Rejection> {
         // Side branches driven by <mimic> turn about their own joints: the motion margin does not
         // bound them, so such a robot is checked at every sample.
@@ -483,37 +470,27 @@ impl Scenario {
             return self.collision_at_every_sample(ws);
         }
         let n = ws.motion.samples();
-        let mut b = 0;
-        while b < n {
-            let e = (b + COLLISION_BLOCK_SAMPLES).min(n);
-            self.collision_block(ws, b, e)?;
-            b = e;
-        }
-        Ok(())
-    }
-
-    /// Samples `b..e` of [`Self::collision_along`].
-    fn collision_block(&self, ws: &mut Workspace, b: usize, e: usize) -> Result<(), Rejection> {
-        if e - b <= COLLISION_DIRECT_SAMPLES {
-            return (b..e).try_for_each(|k| self.collision_at(ws, k));
-        }
-        let centre = (b + e) / 2;
-        let (q_centre, _, _) = ws.motion.sample(centre);
-        ws.sweep_dq.fill(0.0);
-        for k in b..e {
-            let (q, _, _) = ws.motion.sample(k);
-            for ((d, a), c) in ws.sweep_dq.iter_mut().zip(q).zip(q_centre) {
-                *d = d.max((a - c).abs());
+        let input = |e| Self::input_rejection(Stage::Full, &e);
+        // The samples' joint values, one row per sample (a workspace of another robot is an
+        // input error, as `check` says).
+        let rows = n * self.chain.dof();
+        let q_samples = ws.motion.q.get(..rows).unwrap_or(&ws.motion.q);
+        self.collision
+            .sweep_begin(q_samples, &mut ws.collision)
+            .map_err(input)?;
+        let mut k = 0;
+        loop {
+            let q_samples = ws.motion.q.get(..rows).unwrap_or(&ws.motion.q);
+            k = self
+                .collision
+                .sweep_next(&self.chain, k, q_samples, &mut ws.collision)
+                .map_err(input)?;
+            if k >= n {
+                return Ok(());
             }
+            self.collision_at(ws, k)?;
+            k += 1;
         }
-        self.chain
-            .body_poses(q_centre, &mut ws.collision.body_in_base)
-            .map_err(|e| Self::input_rejection(Stage::Full, &e))?;
-        if self.collision.clear_within(&mut ws.collision, &ws.sweep_dq) {
-            return Ok(());
-        }
-        self.collision_block(ws, b, centre)?;
-        self.collision_block(ws, centre, e)
     }
 
     /// Collision at sample `k` of the timed path in `ws.motion`.

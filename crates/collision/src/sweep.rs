@@ -1,0 +1,398 @@
+//! Conservative advancement along a sampled motion: which samples of a joint trajectory the
+//! two-stage check ([`CollisionModel::check`]) must still see, the others being proven clear.
+//!
+//! Every item the check tests (a body against the floor, against an obstacle, a pair of bodies)
+//! gets a certificate at an anchor sample: a lower bound `D` of its distance there (bounding
+//! spheres, the boxes' face axes, and only when those are too weak the shapes' exact distance).
+//! From the anchor, the item's bodies move relative to each other by at most `Σ_j lever_j · V_j`
+//! (m), `V_j` the joint's travel between the two samples (the sum of its steps, which bounds its
+//! excursion) and `lever_j` the item's lever arms ([`CollisionModel::motion_margin`]'s bound). So
+//! the item stays clear at every sample whose travel from the anchor keeps that sum below `D`
+//! minus the clearance: a pair far apart is certified for many samples at once, and a sample needs
+//! a new check only when some item's certificate runs out there. Samples that no certificate
+//! covers go to the caller's exact check, in order, so the first sample in contact and its contact
+//! are those of checking every sample.
+
+use crate::model::{CollisionData, CollisionModel, MARGIN_SLACK_M};
+use crate::obb::Obb;
+use crate::shape::{to_parry, PlacedShape};
+use ps_kinematics::{Chain, KinematicsError};
+use ps_model::Pose;
+
+/// Longest look-ahead (samples) from the first uncertified sample to the anchor of its new
+/// certificates: the anchor sits ahead, so its certificate covers samples on both sides.
+const MAX_LEAD_SAMPLES: usize = 64;
+/// The look-ahead a sweep starts with.
+const START_LEAD_SAMPLES: usize = 8;
+
+/// One distance the check tests.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Item {
+    /// Body against the floor.
+    Floor(usize),
+    /// Body against an obstacle.
+    Obstacle(usize, usize),
+    /// Two bodies.
+    Pair(usize, usize),
+}
+
+/// Per-thread scratch of the sweep (in [`CollisionData`]).
+#[derive(Clone, Debug, Default)]
+pub struct SweepData {
+    items: Vec<Item>,
+    /// Per item, one lever arm (m per rad or m per m) per joint of its relative motion.
+    levers: Vec<f64>,
+    /// Per sample, per joint: the travel from sample 0 (the sum of the absolute steps).
+    travel: Vec<f64>,
+    /// Per item: every sample from the current one up to this (exclusive) is proven clear.
+    clear_until: Vec<usize>,
+    dof: usize,
+    samples: usize,
+    lead: usize,
+    /// Counters: certificates made (items bounded at an anchor), anchors posed, exact distances.
+    pub stats: SweepStats,
+}
+
+/// Counters of the sweep.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SweepStats {
+    pub anchors: u64,
+    pub bounds: u64,
+    pub exact_distances: u64,
+}
+
+impl CollisionModel {
+    /// Starts a sweep over the configurations in `q_samples`, one after the other (one value per
+    /// joint each, as [`ps_motion`]'s `MotionWorkspace::q`): their travel and the items of the
+    /// check. [`KinematicsError::WrongLength`] unless its length is a multiple of the joints.
+    pub fn sweep_begin(&self, q_samples: &[f64], data: &mut CollisionData) -> Result<(), KinematicsError> {
+        let dof = self.dof();
+        if dof == 0 || q_samples.len() % dof != 0 {
+            return Err(KinematicsError::WrongLength {
+                what: "q_samples",
+                expected: dof * (q_samples.len() / dof.max(1)),
+                got: q_samples.len(),
+            });
+        }
+        let samples = q_samples.len() / dof;
+        let s = &mut data.sweep;
+        s.dof = dof;
+        s.samples = samples;
+        s.stats = SweepStats::default();
+        s.lead = START_LEAD_SAMPLES;
+        s.items.clear();
+        if self.floor_z.is_some() {
+            s.items.extend(
+                (0..self.bodies.len())
+                    .filter(|&i| self.bodies[i].frame != 0)
+                    .map(Item::Floor),
+            );
+        }
+        for o in 0..self.obstacles.len() {
+            s.items.extend((0..self.bodies.len()).map(|i| Item::Obstacle(o, i)));
+        }
+        s.items.extend(self.pairs.iter().map(|&(i, j)| Item::Pair(i, j)));
+        s.levers.clear();
+        for &item in &s.items {
+            // The moving body and the frame it moves relative to (as clear_within's margins).
+            let (body, first) = match item {
+                Item::Floor(i) | Item::Obstacle(_, i) => (i, 0),
+                Item::Pair(i, j) => {
+                    let (a, b) = (&self.bodies[i], &self.bodies[j]);
+                    if a.frame <= b.frame {
+                        (j, a.frame)
+                    } else {
+                        (i, b.frame)
+                    }
+                }
+            };
+            let lever = &self.bodies[body].lever_arm_m;
+            // Against the floor only the vertical motion counts: a turn about axis 1 moves a point
+            // at `(z × axis 1) · (ω × r)`, at most `|z × axis 1|` of its speed (0 for a vertical
+            // axis 1: the robot turning on its base neither lifts nor lowers anything).
+            let tilt = |m: usize| match item {
+                Item::Floor(_) if m == 0 => self.first_axis_tilt,
+                _ => 1.0,
+            };
+            s.levers
+                .extend((0..dof).map(|m| if m < first { 0.0 } else { lever[m] * tilt(m) }));
+        }
+        s.clear_until.clear();
+        s.clear_until.resize(s.items.len(), 0);
+        s.travel.clear();
+        s.travel.resize(samples * dof, 0.0);
+        for k in 1..samples {
+            let (done, rest) = s.travel.split_at_mut(k * dof);
+            let before = &done[(k - 1) * dof..];
+            let (q_before, q) = (&q_samples[(k - 1) * dof..k * dof], &q_samples[k * dof..(k + 1) * dof]);
+            for (((t, p), a), b) in rest[..dof].iter_mut().zip(before).zip(q).zip(q_before) {
+                *t = p + (a - b).abs();
+            }
+        }
+        Ok(())
+    }
+
+    /// The first sample at or after `from` of the sweep begun by [`Self::sweep_begin`] (with the
+    /// same `q_samples`) that is not proven clear, or the sample count when all are: the caller checks
+    /// that sample with [`Self::check`] and continues after it. Samples skipped are clear: the
+    /// check would find no contact there. Only robots whose motion margins bound every body
+    /// ([`Self::sweepable`]) are swept; for others every sample is returned.
+    pub fn sweep_next(
+        &self,
+        chain: &Chain,
+        from: usize,
+        q_samples: &[f64],
+        data: &mut CollisionData,
+    ) -> Result<usize, KinematicsError> {
+        let n = data.sweep.samples;
+        if !self.sweepable() {
+            return Ok(from.min(n));
+        }
+        let mut k = from;
+        let mut retry_at_k = false;
+        while k < n {
+            let until = data.sweep.clear_until.iter().copied().min().unwrap_or(n);
+            if until > k {
+                k = until;
+                continue;
+            }
+            let lead = if retry_at_k { 0 } else { data.sweep.lead };
+            let anchor = (k + lead).min(n - 1);
+            let dof = data.sweep.dof;
+            let q_anchor = q_samples
+                .get(anchor * dof..(anchor + 1) * dof)
+                .ok_or(KinematicsError::WrongLength {
+                    what: "q_samples",
+                    expected: n * dof,
+                    got: q_samples.len(),
+                })?;
+            chain.body_poses(q_anchor, &mut data.body_in_base)?;
+            self.pose_boxes(data);
+            data.sweep.stats.anchors += 1;
+            let reach = (anchor + data.sweep.lead).min(n - 1);
+            let mut covered = true;
+            // The shortest new certificate of an expired item, from the anchor on (samples).
+            let mut radius = usize::MAX;
+            for p in 0..data.sweep.items.len() {
+                let expired = data.sweep.clear_until[p] <= k;
+                if !expired && data.sweep.clear_until[p] > reach {
+                    continue;
+                }
+                let (back, ahead) = (
+                    data.sweep.travel_margin(p, k, anchor),
+                    data.sweep.travel_margin(p, anchor, reach),
+                );
+                // Cheap bounds that reach `ahead` stop there; the exact distance only for an
+                // expired item that they cannot certify at k.
+                let slack = self.item_slack(data, p, back.max(ahead), back, expired);
+                if back < slack {
+                    let end = data.sweep.clear_end(p, anchor, slack);
+                    data.sweep.clear_until[p] = data.sweep.clear_until[p].max(end);
+                    if expired {
+                        radius = radius.min(end - anchor);
+                    }
+                } else if expired {
+                    covered = false;
+                }
+            }
+            if covered {
+                retry_at_k = false;
+                // The next anchor about as far ahead as this one's certificates reached, a little
+                // less so that they reach back to where they are needed.
+                if radius != usize::MAX {
+                    data.sweep.lead = (radius - radius / 4).clamp(1, MAX_LEAD_SAMPLES);
+                }
+            } else if anchor > k {
+                // Too far ahead: shorter leads from now on, and an anchor at k itself.
+                retry_at_k = true;
+                data.sweep.lead /= 2;
+            } else {
+                return Ok(k);
+            }
+        }
+        Ok(n)
+    }
+
+    /// The sweep's counters (since the data was made).
+    pub fn sweep_stats(&self, data: &CollisionData) -> SweepStats {
+        data.sweep.stats.clone()
+    }
+
+    /// A lower bound of item `p`'s distance at the posed configuration less the clearance and
+    /// [`MARGIN_SLACK_M`] (m): no sample whose motion margin from here is below it can be in
+    /// contact. Cheap bounds first (the faces of the boxes only when the spheres stay below
+    /// `want`); the shapes' exact distance only when `exact` and the cheap ones stay at or below
+    /// `need`.
+    fn item_slack(&self, data: &mut CollisionData, p: usize, want: f64, need: f64, exact: bool) -> f64 {
+        data.sweep.stats.bounds += 1;
+        let threshold = self.clearance + MARGIN_SLACK_M;
+        let bound = match data.sweep.items[p] {
+            Item::Floor(i) => {
+                let floor = self.floor_z.unwrap_or(f64::NEG_INFINITY);
+                let cheap = self.bodies[i].obb.min_z(&data.obb_world[i]) - floor;
+                if cheap - threshold > need || !exact {
+                    cheap
+                } else {
+                    data.sweep.stats.exact_distances += 1;
+                    self.lowest_point(data, i) - floor
+                }
+            }
+            Item::Obstacle(o, i) => {
+                let (b, ob) = (&self.bodies[i], &self.obstacles[o]);
+                let cheap = box_distance_bound(
+                    &b.obb,
+                    &data.obb_world[i],
+                    &ob.obb,
+                    &ob.obb.box_in_body,
+                    want + threshold,
+                    need + threshold,
+                );
+                if cheap - threshold > need || !exact {
+                    cheap
+                } else {
+                    data.sweep.stats.exact_distances += 1;
+                    shapes_distance(&b.shapes, &data.body_in_base[b.frame], &ob.shapes, &Pose::IDENTITY).max(cheap)
+                }
+            }
+            Item::Pair(i, j) => {
+                let (a, b) = (&self.bodies[i], &self.bodies[j]);
+                let cheap = box_distance_bound(
+                    &a.obb,
+                    &data.obb_world[i],
+                    &b.obb,
+                    &data.obb_world[j],
+                    want + threshold,
+                    need + threshold,
+                );
+                if cheap - threshold > need || !exact {
+                    cheap
+                } else {
+                    data.sweep.stats.exact_distances += 1;
+                    shapes_distance(
+                        &a.shapes,
+                        &data.body_in_base[a.frame],
+                        &b.shapes,
+                        &data.body_in_base[b.frame],
+                    )
+                    .max(cheap)
+                }
+            }
+        };
+        bound - threshold
+    }
+}
+
+impl SweepData {
+    /// Item `p`'s motion margin (m) between samples `from <= to`: its lever arms times the
+    /// joints' travel. The travel sums rounded steps; their rounding (below 1e-12 rad over a
+    /// path) is far inside [`MARGIN_SLACK_M`].
+    #[inline]
+    fn travel_margin(&self, p: usize, from: usize, to: usize) -> f64 {
+        let d = self.dof;
+        let (a, b) = (
+            &self.travel[from * d..(from + 1) * d],
+            &self.travel[to * d..(to + 1) * d],
+        );
+        let lever = &self.levers[p * d..(p + 1) * d];
+        lever.iter().zip(a.iter().zip(b)).map(|(l, (x, y))| l * (y - x)).sum()
+    }
+
+    /// One past the last sample from `anchor` on whose margin from it stays below `slack`
+    /// (> 0 at the anchor itself): galloping from the anchor (most certificates are short), then
+    /// bisecting.
+    #[inline]
+    fn clear_end(&self, p: usize, anchor: usize, slack: f64) -> usize {
+        // Invariant: margin(anchor, lo) < slack; every sample at or past hi fails.
+        let (mut lo, mut hi) = (anchor, self.samples);
+        let mut step = 1;
+        while lo + step < hi {
+            if self.travel_margin(p, anchor, lo + step) < slack {
+                lo += step;
+                step *= 2;
+            } else {
+                hi = lo + step;
+                break;
+            }
+        }
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if self.travel_margin(p, anchor, mid) < slack {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo + 1
+    }
+}
+
+/// A lower bound (m) of the distance between two boxes (box frames `a_world`, `b_world`): their
+/// bounding spheres'; when that is at most `enough`, the largest gap along the six face axes; when
+/// that is at most `edges_below`, also along the nine axes across an edge of each (a projection
+/// onto a unit axis does not lengthen any distance: every gap bounds it). Negative when they may
+/// touch.
+#[inline]
+pub(crate) fn box_distance_bound(
+    a: &Obb,
+    a_world: &Pose,
+    b: &Obb,
+    b_world: &Pose,
+    enough: f64,
+    edges_below: f64,
+) -> f64 {
+    let d = b_world.translation - a_world.translation;
+    let spheres = d.norm() - a.bounding_radius() - b.bounding_radius();
+    if spheres > enough {
+        return spheres;
+    }
+    // In a's box frame: b's axes are the columns of r, the centres t apart.
+    let r = a_world.rotation.transpose() * b_world.rotation;
+    let t = a_world.rotation.transpose() * d;
+    let (ha, hb) = (&a.half_extents, &b.half_extents);
+    let abs_r = r.abs();
+    let mut gap = spheres;
+    for i in 0..3 {
+        let extent = ha[i] + hb[0] * abs_r[(i, 0)] + hb[1] * abs_r[(i, 1)] + hb[2] * abs_r[(i, 2)];
+        gap = gap.max(t[i].abs() - extent);
+    }
+    for j in 0..3 {
+        let along = t[0] * r[(0, j)] + t[1] * r[(1, j)] + t[2] * r[(2, j)];
+        let extent = ha[0] * abs_r[(0, j)] + ha[1] * abs_r[(1, j)] + ha[2] * abs_r[(2, j)] + hb[j];
+        gap = gap.max(along.abs() - extent);
+    }
+    if gap > edges_below {
+        return gap;
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            let axis = nalgebra::Vector3::<f64>::ith(i, 1.0).cross(&r.column(j).into_owned());
+            let length = axis.norm();
+            // Nearly parallel edges: the face axes bound that direction already.
+            if length < EDGE_AXIS_MIN {
+                continue;
+            }
+            let extent_a = ha[0] * axis[0].abs() + ha[1] * axis[1].abs() + ha[2] * axis[2].abs();
+            let extent_b: f64 = (0..3).map(|l| hb[l] * axis.dot(&r.column(l)).abs()).sum();
+            gap = gap.max((axis.dot(&t).abs() - extent_a - extent_b) / length);
+        }
+    }
+    gap
+}
+
+/// Cross-edge axes shorter than this (the sine of the angle between the edges) are skipped.
+const EDGE_AXIS_MIN: f64 = 1e-6;
+
+/// The smallest distance (m) between a shape of one set and a shape of the other (parry's
+/// distance; a pair it cannot measure counts as touching).
+fn shapes_distance(a: &[PlacedShape], a_frame: &Pose, b: &[PlacedShape], b_frame: &Pose) -> f64 {
+    let mut least = f64::INFINITY;
+    for sa in a {
+        let pa = to_parry(&a_frame.compose(&sa.shape_in_body));
+        for sb in b {
+            let pb = to_parry(&b_frame.compose(&sb.shape_in_body));
+            let d = parry3d_f64::query::distance(&pa, &*sa.shape, &pb, &*sb.shape).map_or(0.0, |d| d.distance);
+            least = least.min(d);
+        }
+    }
+    least
+}
