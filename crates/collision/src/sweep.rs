@@ -42,7 +42,8 @@ pub struct SweepData {
     items: Vec<Item>,
     /// Per item, one lever arm (m per rad or m per m) per joint of its relative motion.
     levers: Vec<f64>,
-    /// Per sample, per joint: the travel from sample 0 (the sum of the absolute steps).
+    /// Per joint, per sample (joint-major): the travel from sample 0 (the sum of the absolute
+    /// steps).
     travel: Vec<f64>,
     /// Per item: every sample from the current one up to this (exclusive) is proven clear.
     clear_until: Vec<usize>,
@@ -67,7 +68,7 @@ impl CollisionModel {
     /// check. [`KinematicsError::WrongLength`] unless its length is a multiple of the joints.
     pub fn sweep_begin(&self, q_samples: &[f64], data: &mut CollisionData) -> Result<(), KinematicsError> {
         let dof = self.dof();
-        if dof == 0 || q_samples.len() % dof != 0 {
+        if dof == 0 || !q_samples.len().is_multiple_of(dof) {
             return Err(KinematicsError::WrongLength {
                 what: "q_samples",
                 expected: dof * (q_samples.len() / dof.max(1)),
@@ -121,12 +122,17 @@ impl CollisionModel {
         s.clear_until.resize(s.items.len(), 0);
         s.travel.clear();
         s.travel.resize(samples * dof, 0.0);
-        for k in 1..samples {
-            let (done, rest) = s.travel.split_at_mut(k * dof);
-            let before = &done[(k - 1) * dof..];
-            let (q_before, q) = (&q_samples[(k - 1) * dof..k * dof], &q_samples[k * dof..(k + 1) * dof]);
-            for (((t, p), a), b) in rest[..dof].iter_mut().zip(before).zip(q).zip(q_before) {
-                *t = p + (a - b).abs();
+        // Joint-major: each joint's travel is one running sum.
+        for (m, column) in s.travel.chunks_exact_mut(samples.max(1)).enumerate() {
+            let mut values = q_samples.iter().skip(m).step_by(dof);
+            let Some(&first) = values.next() else {
+                continue;
+            };
+            let (mut before, mut sum) = (first, 0.0);
+            for (t, &v) in column.iter_mut().skip(1).zip(values) {
+                sum += (v - before).abs();
+                *t = sum;
+                before = v;
             }
         }
         Ok(())
@@ -186,7 +192,13 @@ impl CollisionModel {
                 // expired item that they cannot certify at k.
                 let slack = self.item_slack(data, p, back.max(ahead), back, expired);
                 if back < slack {
-                    let end = data.sweep.clear_end(p, anchor, slack);
+                    // The margin grew by `ahead` over the `reach - anchor` samples ahead.
+                    let guess = if ahead > 0.0 {
+                        (slack / ahead * (reach - anchor) as f64).min(n as f64) as usize
+                    } else {
+                        n
+                    };
+                    let end = data.sweep.clear_end(p, anchor, slack, guess);
                     data.sweep.clear_until[p] = data.sweep.clear_until[p].max(end);
                     if expired {
                         radius = radius.min(end - anchor);
@@ -288,27 +300,28 @@ impl SweepData {
     /// path) is far inside [`MARGIN_SLACK_M`].
     #[inline]
     fn travel_margin(&self, p: usize, from: usize, to: usize) -> f64 {
-        let d = self.dof;
-        let (a, b) = (
-            &self.travel[from * d..(from + 1) * d],
-            &self.travel[to * d..(to + 1) * d],
-        );
+        let (d, n) = (self.dof, self.samples);
         let lever = &self.levers[p * d..(p + 1) * d];
-        lever.iter().zip(a.iter().zip(b)).map(|(l, (x, y))| l * (y - x)).sum()
+        lever
+            .iter()
+            .zip(self.travel.chunks_exact(n))
+            .map(|(l, column)| l * (column[to] - column[from]))
+            .sum()
     }
 
     /// One past the last sample from `anchor` on whose margin from it stays below `slack`
-    /// (> 0 at the anchor itself): galloping from the anchor (most certificates are short), then
-    /// bisecting.
+    /// (> 0 at the anchor itself): galloping from `guess` samples past the anchor (the margin
+    /// grows about linearly, so a guess from its growth so far is near), then bisecting.
     #[inline]
-    fn clear_end(&self, p: usize, anchor: usize, slack: f64) -> usize {
+    fn clear_end(&self, p: usize, anchor: usize, slack: f64, guess: usize) -> usize {
         // Invariant: margin(anchor, lo) < slack; every sample at or past hi fails.
         let (mut lo, mut hi) = (anchor, self.samples);
-        let mut step = 1;
+        let first = guess - guess / 8;
+        let mut step = first.max(1);
         while lo + step < hi {
             if self.travel_margin(p, anchor, lo + step) < slack {
                 lo += step;
-                step *= 2;
+                step = if lo - anchor == first { (guess / 8).max(1) } else { step * 2 };
             } else {
                 hi = lo + step;
                 break;
