@@ -123,16 +123,11 @@ impl CollisionModel {
         s.travel.clear();
         s.travel.resize(samples * dof, 0.0);
         // Joint-major: each joint's travel is one running sum.
-        for (m, column) in s.travel.chunks_exact_mut(samples.max(1)).enumerate() {
-            let mut values = q_samples.iter().skip(m).step_by(dof);
-            let Some(&first) = values.next() else {
-                continue;
-            };
-            let (mut before, mut sum) = (first, 0.0);
-            for (t, &v) in column.iter_mut().skip(1).zip(values) {
-                sum += (v - before).abs();
-                *t = sum;
-                before = v;
+        let rows = q_samples.chunks_exact(dof);
+        for (k, (q, before)) in rows.clone().skip(1).zip(rows).enumerate() {
+            for (m, (a, b)) in q.iter().zip(before).enumerate() {
+                let i = m * samples + k + 1;
+                s.travel[i] = s.travel[i - 1] + (a - b).abs();
             }
         }
         Ok(())
@@ -321,7 +316,11 @@ impl SweepData {
         while lo + step < hi {
             if self.travel_margin(p, anchor, lo + step) < slack {
                 lo += step;
-                step = if lo - anchor == first { (guess / 8).max(1) } else { step * 2 };
+                step = if lo - anchor == first {
+                    (guess / 8).max(1)
+                } else {
+                    step * 2
+                };
             } else {
                 hi = lo + step;
                 break;
