@@ -157,7 +157,10 @@ fn calibration_recovers_the_hidden_parameters_energies_and_ranking() {
     // losses, represented by standby_power_w) and the gear efficiencies of the gravity-loaded
     // shoulder and elbow precisely; the friction terms of an axis are separated only partly (a
     // held Coulomb term that differs from its hidden value shifts the fitted viscous one), so
-    // their errors are printed, not bounded. Stated tolerances: constant power 2 W (of 272 W),
+    // their errors are printed, not bounded. Stated tolerances: constant power 3 W (of 272 W;
+    // its error, 2.6 W against a standard error of 0.28 W, is the held parameters' bias, which
+    // moves with the motion: it grew from below 2 W when the jerk sweeps' fix of 2026-12-12
+    // shortened the starts and stops),
     // shoulder and elbow gear efficiency 0.03 (their standard errors are 0.005-0.006; the rest is
     // the bias of the held parameters).
     let params = v["parameters"].as_array().unwrap();
@@ -172,7 +175,7 @@ fn calibration_recovers_the_hidden_parameters_energies_and_ranking() {
         );
     }
     for (name, tolerance) in [
-        ("standby_power_w", 2.0),
+        ("standby_power_w", 3.0),
         ("axis[1].gear_efficiency", 0.03),
         ("axis[2].gear_efficiency", 0.03),
     ] {

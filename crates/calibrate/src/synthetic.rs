@@ -251,6 +251,8 @@ pub const HIDDEN_CHANGES: [(Option<usize>, &str, f64); 8] = [
 ];
 
 /// The placements logged by the tests and the example (work-object origin in the base frame, m):
-/// three feasible placements of the 100 mm scan far apart (its best, one on the other side of
-/// the base, a low far one), so that every axis moves in some log.
-pub const LOGGED_PLACEMENTS: [[f64; 3]; 3] = [[-0.2, -0.8, 0.5], [0.1, 0.5, 0.6], [0.8, -0.5, 0.1]];
+/// four feasible placements of the 100 mm scan far apart (its best, one on the other side of
+/// the base, a low far one, one in front at mid height), so that every axis moves in some log.
+/// The fourth since the jerk sweeps' fix of 2026-12-12: with the first three alone the elbow's
+/// gear efficiency was no longer separable (condition index 32, above the fit's 30).
+pub const LOGGED_PLACEMENTS: [[f64; 3]; 4] = [[-0.2, -0.8, 0.5], [0.1, 0.5, 0.6], [0.8, -0.5, 0.1], [0.7, -0.2, 0.5]];
