@@ -7,8 +7,9 @@ use ps_search::{
 };
 use std::sync::atomic::AtomicBool;
 
-/// The exhaustive 20 mm scan's best at v1000 in the default box (J), README "Performance".
-const EXHAUSTIVE_20MM_BEST_J: f64 = 516.90;
+/// The exhaustive 20 mm scan's best at v1000 in the default box (J), README "Performance" (516.90 J
+/// before the jerk sweeps' fix of 2026-12-12).
+const EXHAUSTIVE_20MM_BEST_J: f64 = 513.40;
 /// A continuous search may beat the 20 mm grid, but not by more than this fraction (the energy
 /// changes by well under 1 % within 10 mm of the best grid point).
 const BELOW_GRID_AT_MOST: f64 = 0.01;
