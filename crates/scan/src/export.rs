@@ -49,39 +49,89 @@ const PLACEMENT_TAIL: [&str; 8] = [
 
 /// The fields of one `placements.csv` row (`speed_label` of the row's scenario).
 pub fn placement_fields(r: &ScanRow, speed_label: &str, dof: usize) -> Vec<String> {
+    let mut fields = Vec::new();
+    placement_fields_into(&mut fields, r, speed_label, dof);
+    fields
+}
+
+/// [`placement_fields`] written into `fields`, reusing its strings: a scan writes a row per
+/// candidate, and a row re-written in place costs no allocation once the first rows have sized
+/// the strings.
+pub fn placement_fields_into(fields: &mut Vec<String>, r: &ScanRow, speed_label: &str, dof: usize) {
     let c = &r.candidate;
-    let mut f = vec![
-        c.index.to_string(),
-        format!("{}", c.position.x),
-        format!("{}", c.position.y),
-        format!("{}", c.position.z),
-        format!("{}", c.yaw_rad.to_degrees()),
-        speed_label.to_string(),
-    ];
+    let mut f = ReusedFields::new(fields);
+    f.push(c.index);
+    f.push(c.position.x);
+    f.push(c.position.y);
+    f.push(c.position.z);
+    f.push(c.yaw_rad.to_degrees());
+    f.push(speed_label);
     match &r.verdict {
         Verdict::Feasible(v) => {
-            f.push("feasible".into());
-            f.push(String::new());
-            f.push(v.config.to_string());
-            f.push(format!("{}", v.energy_j));
-            f.extend(v.energy_axis_j.iter().map(|e| format!("{e}")));
-            f.push(format!("{}", v.peak_power_w));
-            f.push(format!("{}", v.mean_power_w));
-            f.push(format!("{}", v.cycle_time_s));
-            f.push(format!("{}", v.standby_energy_j));
-            f.push(format!("{}", v.wall_energy_j()));
-            let opt = |x: Option<f64>| x.map(|v| format!("{v}")).unwrap_or_default();
-            f.push(opt(v.utilisation.min_abs_q5_deg));
-            f.push(format!("{}", v.utilisation.joint_speed));
-            f.push(opt(v.utilisation.torque));
+            f.push("feasible");
+            f.push("");
+            f.push(v.config);
+            f.push(v.energy_j);
+            for e in &v.energy_axis_j {
+                f.push(e);
+            }
+            f.push(v.peak_power_w);
+            f.push(v.mean_power_w);
+            f.push(v.cycle_time_s);
+            f.push(v.standby_energy_j);
+            f.push(v.wall_energy_j());
+            f.push_optional(v.utilisation.min_abs_q5_deg);
+            f.push(v.utilisation.joint_speed);
+            f.push_optional(v.utilisation.torque);
         }
         Verdict::Rejected(rj) => {
-            f.push(rj.code.to_string());
-            f.push(format!("{} check: {}", rj.stage.name(), rj.detail));
-            f.extend(std::iter::repeat_n(String::new(), 2 + dof + PLACEMENT_TAIL.len()));
+            f.push(rj.code);
+            f.push(format_args!("{} check: {}", rj.stage.name(), rj.detail));
+            for _ in 0..2 + dof + PLACEMENT_TAIL.len() {
+                f.push("");
+            }
         }
     }
-    f
+    f.finish();
+}
+
+/// The fields of a CSV row written in place: field `k` of the row overwrites the `k`-th string
+/// of the vector (cleared, its capacity kept); [`ReusedFields::finish`] drops the strings of a
+/// longer previous row.
+struct ReusedFields<'a> {
+    fields: &'a mut Vec<String>,
+    used: usize,
+}
+
+impl<'a> ReusedFields<'a> {
+    fn new(fields: &'a mut Vec<String>) -> Self {
+        ReusedFields { fields, used: 0 }
+    }
+
+    /// The next field: `value` as `format!("{value}")` writes it.
+    fn push(&mut self, value: impl std::fmt::Display) {
+        use std::fmt::Write as _;
+        if self.used == self.fields.len() {
+            self.fields.push(String::new());
+        }
+        let field = &mut self.fields[self.used];
+        field.clear();
+        // Writing into a String cannot fail.
+        let _ = write!(field, "{value}");
+        self.used += 1;
+    }
+
+    /// The value, or an empty field for `None`.
+    fn push_optional(&mut self, value: Option<f64>) {
+        match value {
+            Some(v) => self.push(v),
+            None => self.push(""),
+        }
+    }
+
+    fn finish(self) {
+        self.fields.truncate(self.used);
+    }
 }
 
 /// Header of `heatmap.csv`.
@@ -118,25 +168,33 @@ pub fn heatmap_fields(
     best_energy_j: f64,
     robustness: HeatmapRobustness,
 ) {
-    fields.clear();
-    fields.extend([
-        format!("{}", position[0]),
-        format!("{}", position[1]),
-        format!("{}", position[2]),
-        format!("{}", yaw_rad.to_degrees()),
-        speed_label.to_string(),
-        format!("{energy_j}"),
-        format!("{}", energy_j / best_energy_j),
-    ]);
+    let mut f = ReusedFields::new(fields);
+    f.push(position[0]);
+    f.push(position[1]);
+    f.push(position[2]);
+    f.push(yaw_rad.to_degrees());
+    f.push(speed_label);
+    f.push(energy_j);
+    f.push(energy_j / best_energy_j);
     match robustness {
         HeatmapRobustness::NoStudy => {}
         HeatmapRobustness::Evaluated {
             energy_mean_j,
             p_near_best,
-        } => fields.extend([format!("{energy_mean_j}"), format!("{p_near_best}")]),
-        HeatmapRobustness::CertifiedFar => fields.extend([String::new(), "0".to_string()]),
-        HeatmapRobustness::Unknown => fields.extend([String::new(), String::new()]),
+        } => {
+            f.push(energy_mean_j);
+            f.push(p_near_best);
+        }
+        HeatmapRobustness::CertifiedFar => {
+            f.push("");
+            f.push("0");
+        }
+        HeatmapRobustness::Unknown => {
+            f.push("");
+            f.push("");
+        }
     }
+    f.finish();
 }
 
 /// Bytes of one record staged on the stack before they go to the writer (a longer record goes in
@@ -273,7 +331,37 @@ pub fn write_csv(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result
 
 #[cfg(test)]
 mod tests {
-    use super::write_record;
+    use super::{heatmap_fields, write_record, HeatmapRobustness};
+
+    /// Rows written in place into one reused vector ([`super::ReusedFields`]) are the rows
+    /// written into a fresh one, whatever the previous row's length and contents.
+    #[test]
+    fn a_reused_row_holds_what_a_fresh_row_holds() {
+        let rows = [
+            (
+                [0.1, -0.82, 0.54],
+                0.3,
+                513.4034497960537,
+                HeatmapRobustness::Evaluated {
+                    energy_mean_j: 520.25,
+                    p_near_best: 0.125,
+                },
+            ),
+            ([-1.5e-7, 2.0, 1e21], -1.0, 1e-300, HeatmapRobustness::NoStudy),
+            ([0.0, -0.0, 3.0], 0.0, 866.0, HeatmapRobustness::CertifiedFar),
+            ([12345.678, 0.5, -0.25], 1.5, 700.5, HeatmapRobustness::Unknown),
+            ([0.2, 0.2, 0.2], 0.1, 513.5, HeatmapRobustness::NoStudy),
+        ];
+        let mut reused = Vec::new();
+        for (position, yaw, energy, robust) in rows {
+            let mut fresh = Vec::new();
+            heatmap_fields(&mut fresh, position, yaw, "v1000", energy, 513.0, robust);
+            heatmap_fields(&mut reused, position, yaw, "v1000", energy, 513.0, robust);
+            assert_eq!(reused, fresh);
+            assert_eq!(fresh[0], format!("{}", position[0]));
+            assert_eq!(fresh[6], format!("{}", energy / 513.0));
+        }
+    }
 
     /// The bytes of a `csv::Writer` with default settings for one record: the reference.
     fn csv_crate_bytes(fields: &[String]) -> Vec<u8> {

@@ -48,7 +48,7 @@ const MAX_REGION_CELLS: u64 = 50_000_000;
 const MAX_FEASIBLE_ON_PAGE: u64 = 250_000;
 
 /// The candidate grid of the scan, as its settings in `summary.json` define it.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct RegionGrid {
     step: f64,
     first: [i64; 3],
@@ -56,6 +56,19 @@ struct RegionGrid {
 }
 
 impl RegionGrid {
+    fn of(g: &crate::grid::Grid) -> RegionGrid {
+        RegionGrid {
+            step: g.step,
+            first: g.first_index(),
+            counts: g.counts,
+        }
+    }
+
+    /// The grid, when its cells for `speeds` speeds fit the page's bound.
+    fn within_bound(self, speeds: usize) -> Option<RegionGrid> {
+        (self.len().saturating_mul(speeds.max(1) as u64) <= MAX_REGION_CELLS).then_some(self)
+    }
+
     fn len(&self) -> u64 {
         self.counts.iter().map(|&c| c as u64).product()
     }
@@ -74,6 +87,86 @@ impl RegionGrid {
     }
 }
 
+/// The region map's cells, filled row by row: as `placements.csv` is read, or by the scan as it
+/// writes the rows ([`RegionCells::for_job`]), so that its page need not read the rejected rows
+/// back. Either way the same rows in the same order give the same cells and reason codes.
+pub(crate) struct RegionCells {
+    grid: Option<RegionGrid>,
+    /// The status of each reason code, in order of first appearance.
+    reasons: Vec<String>,
+    /// Per speed, one code per grid cell; `None` once a row was off the grid (the tables and
+    /// summary disagree: the map is left out).
+    cells: Option<Vec<Vec<u8>>>,
+    speeds: usize,
+}
+
+impl RegionCells {
+    fn new(grid: Option<RegionGrid>, speeds: usize) -> RegionCells {
+        RegionCells {
+            grid,
+            reasons: vec!["outside_capsule".into(), "feasible".into()],
+            cells: grid.map(|g| vec![vec![CELL_OUTSIDE_CAPSULE; g.len() as usize]; speeds]),
+            speeds,
+        }
+    }
+
+    /// Empty cells for the rows of `job`, speeds in the job's order (as `summary.json` lists them).
+    pub(crate) fn for_job(job: &crate::ScanJob) -> RegionCells {
+        let speeds = job.scene.speed_labels.len();
+        RegionCells::new(RegionGrid::of(&job.grid).within_bound(speeds), speeds)
+    }
+
+    /// One more speed (a label the summary does not list).
+    fn add_speed(&mut self) {
+        if let (Some(c), Some(g)) = (self.cells.as_mut(), self.grid.as_ref()) {
+            c.push(vec![CELL_OUTSIDE_CAPSULE; g.len() as usize]);
+        }
+        self.speeds += 1;
+    }
+
+    /// A row at grid point `position` of speed `speed` with status `status` (`feasible` or the
+    /// rejection's reason); an error when a file has more distinct statuses than the page codes.
+    pub(crate) fn add(&mut self, position: [f64; 3], speed: usize, status: &str) -> Result<(), String> {
+        let code = if status == "feasible" {
+            CELL_FEASIBLE
+        } else {
+            match self.reasons.iter().position(|r| r == status) {
+                Some(k) => k as u8,
+                // More reasons than letters would be a different program's file.
+                None if self.reasons.len() < 26 => {
+                    self.reasons.push(status.to_string());
+                    (self.reasons.len() - 1) as u8
+                }
+                None => return Err("too many distinct status values".into()),
+            }
+        };
+        if let (Some(c), Some(g)) = (self.cells.as_mut(), self.grid.as_ref()) {
+            match g.cell_of(position) {
+                // The first yaw's reason, unless some yaw is feasible.
+                Some(k) => {
+                    let cell = &mut c[speed][k];
+                    if *cell == CELL_OUTSIDE_CAPSULE || code == CELL_FEASIBLE {
+                        *cell = code;
+                    }
+                }
+                None => self.cells = None,
+            }
+        }
+        Ok(())
+    }
+
+    fn into_region(self) -> Option<Region> {
+        let cells = self.cells?;
+        self.grid.map(|g| Region {
+            step_m: g.step,
+            origin: g.first,
+            counts: g.counts,
+            reasons: self.reasons,
+            cells,
+        })
+    }
+}
+
 fn region_grid(summary: &Value) -> Option<RegionGrid> {
     let s = &summary["settings"];
     let step = s["grid_m"].as_f64()?;
@@ -86,11 +179,7 @@ fn region_grid(summary: &Value) -> Option<RegionGrid> {
         ))
     };
     let g = crate::grid::Grid::new(corner("min")?, corner("max")?, step).ok()?;
-    Some(RegionGrid {
-        step,
-        first: g.first_index(),
-        counts: g.counts,
-    })
+    Some(RegionGrid::of(&g))
 }
 
 /// The robot drawn for scale: the origins of the joint frames and the flange in the base frame
@@ -227,7 +316,18 @@ pub fn read_summary(dir: &Path) -> Result<Value, ScanError> {
 /// Builds `report.html` from the output folder `dir` (see the module doc); `robot` draws the
 /// robot's wireframe when given.
 pub fn build_report(dir: &Path, summary: &Value, robot: Option<&RobotSketch>) -> Result<String, ScanError> {
-    let tables = read_tables(dir, summary)?;
+    build_report_with(dir, summary, robot, None)
+}
+
+/// [`build_report`] with the region map's cells already known (the scan's own, filled as it
+/// wrote the rows): the same page, without reading the rejected rows back.
+pub(crate) fn build_report_with(
+    dir: &Path,
+    summary: &Value,
+    robot: Option<&RobotSketch>,
+    known: Option<RegionCells>,
+) -> Result<String, ScanError> {
+    let tables = read_tables_thinned(dir, summary, MAX_FEASIBLE_ON_PAGE, known)?;
     let mut summary = summary.clone();
     // The per-placement list of the uncertainty study is in heatmap.csv too: keep the page small.
     if let Some(list) = summary["uncertainty"]["per_speed"].as_array_mut() {
@@ -471,11 +571,20 @@ fn grid_index(v: f64, step: f64) -> i64 {
 
 /// Reads `placements.csv` (and the uncertainty columns of `heatmap.csv`).
 pub(crate) fn read_tables(dir: &Path, summary: &Value) -> Result<Tables, ScanError> {
-    read_tables_thinned(dir, summary, MAX_FEASIBLE_ON_PAGE)
+    read_tables_thinned(dir, summary, MAX_FEASIBLE_ON_PAGE, None)
 }
 
-/// [`read_tables`] with at most about `max_feasible` feasible placements kept.
-fn read_tables_thinned(dir: &Path, summary: &Value, max_feasible: u64) -> Result<Tables, ScanError> {
+/// [`read_tables`] with at most about `max_feasible` feasible placements kept. With `known`, the
+/// region map's cells of every row (the scan's own, see [`RegionCells::for_job`]), only the
+/// feasible rows are read: the scan writes them first, and the rejected rows, most of the file,
+/// are not parsed again. `known` cells of another grid or other speeds than the summary's are
+/// not used.
+fn read_tables_thinned(
+    dir: &Path,
+    summary: &Value,
+    max_feasible: u64,
+    known: Option<RegionCells>,
+) -> Result<Tables, ScanError> {
     let path = dir.join("placements.csv");
     let mut reader = csv::Reader::from_path(&path).map_err(|e| csv_error(&path, e))?;
     let headers = reader.byte_headers().map_err(|e| csv_error(&path, e))?.clone();
@@ -518,16 +627,15 @@ fn read_tables_thinned(dir: &Path, summary: &Value, max_feasible: u64) -> Result
         .filter_map(|s| s.as_str().map(String::from))
         .collect();
     // The scan's grid (from its settings), when its cells fit the page's bound.
-    let grid = region_grid(summary).filter(|g| g.len().saturating_mul(speeds.len().max(1) as u64) <= MAX_REGION_CELLS);
-    let mut cells: Option<Vec<Vec<u8>>> = grid
-        .as_ref()
-        .map(|g| vec![vec![CELL_OUTSIDE_CAPSULE; g.len() as usize]; speeds.len()]);
+    let grid = region_grid(summary).and_then(|g| g.within_bound(speeds.len()));
+    let known = known.filter(|k| k.grid == grid && k.speeds == speeds.len());
+    let feasible_only = known.is_some();
+    let mut cells = known.unwrap_or_else(|| RegionCells::new(grid, speeds.len()));
     // Every `stride`-th feasible row (rows are sorted by energy, so the thinned set keeps the
     // distribution): a page of at most MAX_FEASIBLE_ON_PAGE points.
     let total_feasible = summary["counts"]["simulated"].as_u64().unwrap_or(0);
     let stride = total_feasible.div_ceil(max_feasible.max(1)).max(1);
     let mut feasible_seen: u64 = 0;
-    let mut reasons: Vec<String> = vec!["outside_capsule".into(), "feasible".into()];
     let mut feasible = Feasible::default();
     let mut axis_energies = HashMap::new();
     let mut row = csv::ByteRecord::new();
@@ -535,20 +643,21 @@ fn read_tables_thinned(dir: &Path, summary: &Value, max_feasible: u64) -> Result
     while reader.read_byte_record(&mut row).map_err(|e| csv_error(&path, e))? {
         line += 1;
         let f = |k: usize, n: &str| field_f64(&path, &row, k, n, line);
+        let feasible_row = row.get(cstatus) == Some(b"feasible".as_slice());
+        if feasible_only && !feasible_row {
+            break;
+        }
         let (x, y, z) = (f(cx, "x")?, f(cy, "y")?, f(cz, "z")?);
         let speed_label = String::from_utf8_lossy(row.get(cspeed).unwrap_or_default());
         let speed = match speeds.iter().position(|s| *s == speed_label) {
             Some(k) => k,
             None => {
                 speeds.push(speed_label.into_owned());
-                if let (Some(c), Some(g)) = (cells.as_mut(), grid.as_ref()) {
-                    c.push(vec![CELL_OUTSIDE_CAPSULE; g.len() as usize]);
-                }
+                cells.add_speed();
                 speeds.len() - 1
             }
         };
-        let status = String::from_utf8_lossy(row.get(cstatus).unwrap_or_default());
-        let code = if status == "feasible" {
+        if feasible_row {
             let index = f(ci, "index")?;
             if feasible_seen.is_multiple_of(stride) {
                 feasible.x.push(x);
@@ -567,35 +676,12 @@ fn read_tables_thinned(dir: &Path, summary: &Value, max_feasible: u64) -> Result
                     .collect::<Result<_, _>>()?;
                 axis_energies.insert(index as u64, axes);
             }
-            CELL_FEASIBLE
-        } else {
-            match reasons.iter().position(|r| *r == status) {
-                Some(k) => k as u8,
-                // More reasons than letters would be a different program's file.
-                None if reasons.len() < 26 => {
-                    reasons.push(status.into_owned());
-                    (reasons.len() - 1) as u8
-                }
-                None => {
-                    return Err(csv_error(
-                        &path,
-                        format!("line {line}: too many distinct status values"),
-                    ))
-                }
-            }
-        };
-        if let (Some(c), Some(g)) = (cells.as_mut(), grid.as_ref()) {
-            match g.cell_of([x, y, z]) {
-                // The first yaw's reason, unless some yaw is feasible.
-                Some(k) => {
-                    let cell = &mut c[speed][k];
-                    if *cell == CELL_OUTSIDE_CAPSULE || code == CELL_FEASIBLE {
-                        *cell = code;
-                    }
-                }
-                // Not on the summary's grid: the tables and summary disagree; leave the map out.
-                None => cells = None,
-            }
+        }
+        if !feasible_only {
+            let status = String::from_utf8_lossy(row.get(cstatus).unwrap_or_default());
+            cells
+                .add([x, y, z], speed, &status)
+                .map_err(|e| csv_error(&path, format!("line {line}: {e}")))?;
         }
     }
     if feasible_seen != total_feasible {
@@ -604,13 +690,7 @@ fn read_tables_thinned(dir: &Path, summary: &Value, max_feasible: u64) -> Result
             format!("{feasible_seen} feasible rows, summary.json counts {total_feasible}; the files are from different scans"),
         ));
     }
-    let region = grid.zip(cells).map(|(g, cells)| Region {
-        step_m: g.step,
-        origin: g.first,
-        counts: g.counts,
-        reasons: reasons.clone(),
-        cells,
-    });
+    let region = cells.into_region();
     read_uncertainty_columns(dir, &mut feasible, stride, total_feasible)?;
     Ok(Tables {
         energy_column: energy_column.into(),
@@ -812,7 +892,7 @@ mod tests {
         assert_eq!(all.feasible_stride, 1);
         assert!(n > 40, "{n} feasible: too few to thin");
         let max = (n / 4) as u64;
-        let thin = read_tables_thinned(&out, &summary, max).unwrap();
+        let thin = read_tables_thinned(&out, &summary, max, None).unwrap();
         let k = thin.feasible_stride as usize;
         assert_eq!(k, n.div_ceil(max as usize));
         assert!(thin.feasible.energy_j.len() as u64 <= max);
@@ -824,6 +904,50 @@ mod tests {
         );
         // The region map does not depend on the thinning.
         assert_eq!(thin.region.unwrap().cells, all.region.unwrap().cells);
+    }
+
+    /// The scan's page, built with the region map it filled while writing the rows, is the page
+    /// `placement-scan report` builds from the folder alone, byte for byte; and the cells a scan
+    /// passes are what the page shows (the rejected rows are not read again).
+    #[test]
+    fn the_scans_page_is_the_page_of_its_folder() {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut config = crate::ScanConfig::new(repo.join("robots/irb1600/irb1600_10_12.urdf"));
+        config.grid_step_m = 0.15;
+        let job = crate::ScanJob::load(&config).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        crate::scan_to_dir(&job, &out, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
+        let summary = read_summary(&out).unwrap();
+        let robot = RobotSketch::at_best_start(&job.scene.setup().robot, &out, &summary);
+        let from_folder = build_report(&out, &summary, robot.as_ref()).unwrap();
+        let written = std::fs::read_to_string(out.join(REPORT_FILE)).unwrap();
+        assert!(
+            written == from_folder,
+            "the scan's report.html differs from the folder's page"
+        );
+        let from_disk = read_tables(&out, &summary).unwrap().region.unwrap();
+        let reasons = from_disk.reasons.len();
+        assert!(
+            reasons > 3,
+            "{reasons} codes: the scan should reject for several reasons"
+        );
+        // Cells that no row filled: the page takes them as they are.
+        let empty = read_tables_thinned(&out, &summary, MAX_FEASIBLE_ON_PAGE, Some(RegionCells::for_job(&job)))
+            .unwrap()
+            .region
+            .unwrap();
+        assert!(empty.cells.iter().flatten().all(|&c| c == CELL_OUTSIDE_CAPSULE));
+        assert_eq!(empty.cells.len(), from_disk.cells.len());
+        // Cells of another grid are not used.
+        let mut other = job.clone();
+        other.grid = crate::grid::Grid::new(job.grid.min, job.grid.max, 0.2).unwrap();
+        let fallback = read_tables_thinned(&out, &summary, MAX_FEASIBLE_ON_PAGE, Some(RegionCells::for_job(&other)))
+            .unwrap()
+            .region
+            .unwrap();
+        assert_eq!(fallback.cells, from_disk.cells);
+        assert_eq!(fallback.reasons, from_disk.reasons);
     }
 
     #[test]

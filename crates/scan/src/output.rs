@@ -14,8 +14,8 @@
 
 use crate::error::ScanError;
 use crate::export::{
-    heatmap_fields, heatmap_header, placement_fields, placements_header, write_record, write_trace, HeatmapRobustness,
-    TraceError,
+    heatmap_fields, heatmap_header, placement_fields_into, placements_header, write_record, write_trace,
+    HeatmapRobustness, TraceError,
 };
 use crate::job::ScanJob;
 use crate::report::{ScanReport, TracePair, TraceRecord};
@@ -486,10 +486,50 @@ struct CsvSink<'a> {
     ranked: Vec<Ranked>,
     line: Vec<u8>,
     rejected_mode: crate::rejected::RejectedRows,
+    /// The row being written, reused ([`placement_fields_into`]).
+    fields: Vec<String>,
+    /// The page's region map, filled from every row written (the rows of this run only: `None`
+    /// on a resumed run).
+    region: Option<crate::html::RegionCells>,
 }
+
+/// Write buffer of each staging file of rows: writes of whole megabytes rather than the default
+/// 8 KiB, fewer system calls and partly written pages in the page cache.
+const ROW_FILE_BUFFER_BYTES: usize = 1 << 20;
 
 const REJECTED_TMP: &str = ".placements.rejected.tmp";
 const FEASIBLE_TMP: &str = ".placements.feasible.tmp";
+
+impl CsvSink<'_> {
+    /// Writes `row` (its fields in `fields`) to its staging file.
+    fn write_row(&mut self, row: &ScanRow, fields: &[String]) -> Result<(), ScanError> {
+        let c = &row.candidate;
+        match &row.verdict {
+            Verdict::Rejected(_) => {
+                write_record(&mut self.rejected, fields).map_err(|e| ScanError::io(self.out.file(REJECTED_TMP), e))
+            }
+            Verdict::Feasible(f) => {
+                self.line.clear();
+                write_record(&mut self.line, fields).map_err(|e| ScanError::io(self.out.file(FEASIBLE_TMP), e))?;
+                self.feasible
+                    .write_all(&self.line)
+                    .map_err(|e| ScanError::io(self.out.file(FEASIBLE_TMP), e))?;
+                self.ranked.push(Ranked {
+                    energy_j: f.energy_j,
+                    index: c.index,
+                    row_offset: self.feasible_bytes,
+                    row_len: self.line.len() as u32,
+                    speed_index: c.speed_index as u32,
+                    position: [c.position.x, c.position.y, c.position.z],
+                    yaw_rad: c.yaw_rad,
+                    config: f.config,
+                });
+                self.feasible_bytes += self.line.len() as u64;
+                Ok(())
+            }
+        }
+    }
+}
 
 impl RowSink for CsvSink<'_> {
     fn begin(&mut self, rows_to_come: u64) -> Result<(), ScanError> {
@@ -515,42 +555,36 @@ impl RowSink for CsvSink<'_> {
     }
 
     fn row(&mut self, row: &ScanRow) -> Result<(), ScanError> {
+        if self.rejected_mode == crate::rejected::RejectedRows::Counts {
+            if let Some(compact) = crate::rejected::compact_fields(row) {
+                return crate::rejected::write_compact(&mut self.rejected, &compact)
+                    .map_err(|e| ScanError::io(self.out.file(REJECTED_TMP), e));
+            }
+        }
         let c = &row.candidate;
-        let fields = placement_fields(
+        if let Some(region) = self.region.as_mut() {
+            let status = match &row.verdict {
+                Verdict::Feasible(_) => "feasible",
+                Verdict::Rejected(r) => r.code,
+            };
+            // More reasons than the page codes: the page reads the file instead, as `report` would.
+            if region
+                .add([c.position.x, c.position.y, c.position.z], c.speed_index, status)
+                .is_err()
+            {
+                self.region = None;
+            }
+        }
+        let mut fields = std::mem::take(&mut self.fields);
+        placement_fields_into(
+            &mut fields,
             row,
             &self.job.scene.speed_labels[c.speed_index],
             self.job.scene.setup().robot.dof(),
         );
-        match &row.verdict {
-            Verdict::Rejected(_) => match crate::rejected::compact_fields(row) {
-                Some(compact) if self.rejected_mode == crate::rejected::RejectedRows::Counts => {
-                    crate::rejected::write_compact(&mut self.rejected, &compact)
-                        .map_err(|e| ScanError::io(self.out.file(REJECTED_TMP), e))
-                }
-                _ => {
-                    write_record(&mut self.rejected, &fields).map_err(|e| ScanError::io(self.out.file(REJECTED_TMP), e))
-                }
-            },
-            Verdict::Feasible(f) => {
-                self.line.clear();
-                write_record(&mut self.line, &fields).map_err(|e| ScanError::io(self.out.file(FEASIBLE_TMP), e))?;
-                self.feasible
-                    .write_all(&self.line)
-                    .map_err(|e| ScanError::io(self.out.file(FEASIBLE_TMP), e))?;
-                self.ranked.push(Ranked {
-                    energy_j: f.energy_j,
-                    index: c.index,
-                    row_offset: self.feasible_bytes,
-                    row_len: self.line.len() as u32,
-                    speed_index: c.speed_index as u32,
-                    position: [c.position.x, c.position.y, c.position.z],
-                    yaw_rad: c.yaw_rad,
-                    config: f.config,
-                });
-                self.feasible_bytes += self.line.len() as u64;
-                Ok(())
-            }
-        }
+        let written = self.write_row(row, &fields);
+        self.fields = fields;
+        written
     }
 
     fn checkpoints(&self) -> bool {
@@ -625,7 +659,8 @@ pub fn scan_to_dir_with(
                 .open(&path)
                 .and_then(|mut f| f.set_len(n).and_then(|()| f.seek(SeekFrom::End(0))).map(|_| f)),
         };
-        file.map(BufWriter::new).map_err(|e| ScanError::io(path, e))
+        file.map(|f| BufWriter::with_capacity(ROW_FILE_BUFFER_BYTES, f))
+            .map_err(|e| ScanError::io(path, e))
     };
     let mut sink = CsvSink {
         job,
@@ -639,6 +674,8 @@ pub fn scan_to_dir_with(
         },
         line: Vec::new(),
         rejected_mode: job.rejected.unwrap_or_default(),
+        fields: Vec::new(),
+        region: resumed.is_none().then(|| crate::html::RegionCells::for_job(job)),
     };
     let mut report = crate::run::run_from(job, &mut sink, progress, cancel, resumed.map(|c| c.state))?;
     let CsvSink {
@@ -646,8 +683,11 @@ pub fn scan_to_dir_with(
         mut feasible,
         mut ranked,
         rejected_mode,
+        region,
         ..
     } = sink;
+    // Without the rejected rows in placements.csv the page shows what the file holds.
+    let region = region.filter(|_| rejected_mode == crate::rejected::RejectedRows::All);
     rejected.flush().map_err(|e| ScanError::io(dir.file(REJECTED_TMP), e))?;
     feasible.flush().map_err(|e| ScanError::io(dir.file(FEASIBLE_TMP), e))?;
     drop((rejected, feasible));
@@ -684,7 +724,7 @@ pub fn scan_to_dir_with(
         crate::rapid::write_best_modules(&job.scene.scenarios, &report, &dir.staging)?;
         let summary = crate::html::read_summary(&dir.staging)?;
         let robot = crate::html::RobotSketch::at_best_start(&job.scene.setup().robot, &dir.staging, &summary);
-        let page = crate::html::build_report(&dir.staging, &summary, robot.as_ref())?;
+        let page = crate::html::build_report_with(&dir.staging, &summary, robot.as_ref(), region)?;
         ps_model::io::write_atomically(&dir.file(crate::html::REPORT_FILE), |w| w.write_all(page.as_bytes()))?;
         if options.figures {
             crate::figures::write_figures(&dir.staging, &dir.staging)?;
