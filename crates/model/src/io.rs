@@ -100,6 +100,10 @@ pub fn check_not_an_input(output: &Path, inputs: &[&Path]) -> Result<(), InputEr
     Ok(())
 }
 
+/// Write buffer of [`write_atomically`]: a scan's tables are written a row at a time, and with
+/// the default 8 KiB the kernel gets a system call, and partly written pages, every few rows.
+const ATOMIC_WRITE_BUFFER_BYTES: usize = 1 << 20;
+
 /// Writes `path` through a temporary file in the same folder, renamed into place only when
 /// `write` succeeded: readers see the old file or the whole new one, never a part. Refuses a
 /// target that is not a regular file ([`check_output_target`]).
@@ -139,7 +143,7 @@ pub fn write_atomically(
             .as_file()
             .try_clone()
             .map_err(|e| fail(e, "write the output file"))?;
-        let mut w = BufWriter::new(file);
+        let mut w = BufWriter::with_capacity(ATOMIC_WRITE_BUFFER_BYTES, file);
         write(&mut w).map_err(|e| fail(e, "write the output file"))?;
         w.flush().map_err(|e| fail(e, "write the output file"))?;
         drop(w);
