@@ -15,4 +15,4 @@ pub use arm::ArmIk;
 pub use config::{Config, Elbow, Shoulder, Wrist};
 pub use fk::{Chain, KinematicsError};
 pub use numeric::{NotConverged, NumericalIk};
-pub use opw::{IkFailure, IkSolution, IkSolutions, NotOpw, OpwParameters, OpwSolver, Singularity};
+pub use opw::{IkFailure, IkSolution, IkSolutions, NotOpw, OpwLanes, OpwParameters, OpwSolver, Singularity, OPW_LANES};

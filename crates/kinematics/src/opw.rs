@@ -143,6 +143,11 @@ const WRIST_SINGULAR: f64 = 1e-10;
 const ELBOW_SINGULAR: f64 = 1e-12;
 /// acos arguments beyond +-(1 + this) are out of reach.
 const REACH_TOL: f64 = 1e-10;
+/// Squared distance (m²) of the wrist centre from axis 1 (less b²) below which the shoulder
+/// counts as singular.
+const SHOULDER_SINGULAR_RHO2: f64 = 1e-18;
+/// Distances (m) from axis 2 to the wrist centre below which the arm has no solution.
+const ARM_MIN_REACH: f64 = 1e-12;
 /// Joint vectors at which the derived OPW model is checked against the URDF's FK, and their seed.
 const OPW_CHECK_SAMPLES: usize = 64;
 const OPW_CHECK_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -450,6 +455,156 @@ impl OpwSolver {
         })
     }
 
+    /// The seed-independent part of [`Self::solve_opw`] for the [`OPW_LANES`] poses in
+    /// `lanes.targets` (OPW flange in the OPW base) in `config`, evaluated in SIMD lanes; then
+    /// [`Self::finish_lane`] gives each pose's solution from its seed. A path's consecutive
+    /// timing nodes share the configuration, and the geometry of a node needs the seed only on
+    /// the rare paths (wrist centre on axis 1, singular wrist), so several nodes' square roots,
+    /// divisions and inverse trigonometric functions can run side by side before the per-node
+    /// turn choice is made in order.
+    ///
+    /// Every lane performs the scalar path's operations in its order (IEEE-rounded lane-wise
+    /// arithmetic, the same vectorised atan2), so a lane's angles are the scalar path's bits.
+    /// Lanes off the common geometry (out of reach, any singularity, non-finite values) and
+    /// arms with a shoulder offset `b != 0` are left to the scalar path by `finish_lane`.
+    pub fn prepare_lanes(&self, lanes: &mut OpwLanes, config: Config) {
+        lanes.config = config;
+        lanes.ready = [false; OPW_LANES];
+        let p = &self.params;
+        if p.b != 0.0 {
+            // The offset's angle beta takes hypot and a scalar atan2: the scalar path.
+            return;
+        }
+        let targets = &lanes.targets;
+        let rot = |i: usize, j: usize| lane_values(targets, |t| t.rotation[(i, j)]);
+        let (r00, r01, r02) = (rot(0, 0), rot(0, 1), rot(0, 2));
+        let (r10, r11, r12) = (rot(1, 0), rot(1, 1), rot(1, 2));
+        let (r20, r21, r22) = (rot(2, 0), rot(2, 1), rot(2, 2));
+        let splat = f64x4::splat;
+        // The arm: the operations of `arm_geometry` with b = 0 (beta = b, sin 0, cos 1).
+        let c4 = splat(p.c4);
+        let cx = lane_values(targets, |t| t.translation.x) - r02 * c4;
+        let cy = lane_values(targets, |t| t.translation.y) - r12 * c4;
+        let cz = lane_values(targets, |t| t.translation.z) - r22 * c4;
+        let rho2 = cx * cx + cy * cy;
+        let rho2_off = rho2 - splat(p.b * p.b);
+        // Not shoulder-singular (and so neither inside the offset's cylinder nor on axis 1).
+        let mut ready = rho2_off.simd_ge(splat(SHOULDER_SINGULAR_RHO2));
+        let r = rho2_off.max(splat(0.0)).sqrt();
+        let nx1 = r - splat(p.a1);
+        let (beta, sin_beta, cos_beta) = (splat(p.b), splat(0.0), splat(1.0));
+        let inv_rho = splat(1.0) / rho2.sqrt();
+        let (sin_psi, cos_psi) = (cy * inv_rho, cx * inv_rho);
+        let tmp3 = cz - splat(p.c1);
+        let k2 = splat(self.k * self.k);
+        let c2 = splat(p.c2);
+        let (s1, c1, s2, gamma_y) = match config.shoulder {
+            Shoulder::Front => (
+                sin_psi * cos_beta - cos_psi * sin_beta,
+                cos_psi * cos_beta + sin_psi * sin_beta,
+                nx1 * nx1 + tmp3 * tmp3,
+                nx1,
+            ),
+            Shoulder::Back => {
+                let n2 = nx1 + splat(2.0 * p.a1);
+                (
+                    -(sin_psi * cos_beta + cos_psi * sin_beta),
+                    -(cos_psi * cos_beta - sin_psi * sin_beta),
+                    n2 * n2 + tmp3 * tmp3,
+                    -n2,
+                )
+            }
+        };
+        let s = s2.sqrt();
+        ready = ready & s.simd_ge(splat(ARM_MIN_REACH));
+        let cos_a = (s2 + c2 * c2 - k2) / (splat(2.0) * s * c2);
+        let cos_b = (s2 - c2 * c2 - k2) / (splat(2.0) * c2 * splat(self.k));
+        // In reach, and not elbow-singular (which implies cos_b in reach).
+        ready = ready & cos_a.abs().simd_le(splat(1.0 + REACH_TOL)) & cos_b.abs().simd_le(splat(1.0 - ELBOW_SINGULAR));
+        let one = splat(1.0);
+        let cos_a = cos_a.max(-one).min(one);
+        let cos_b = cos_b.max(-one).min(one);
+        let sin_a = ((one - cos_a) * (one + cos_a)).sqrt();
+        let sin_bb = ((one - cos_b) * (one + cos_b)).sqrt();
+        let bend_positive = matches!(
+            (config.shoulder, config.elbow),
+            (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down)
+        );
+        let (y2, x2, sin_bend) = if bend_positive {
+            (gamma_y * cos_a - tmp3 * sin_a, tmp3 * cos_a + gamma_y * sin_a, sin_bb)
+        } else {
+            (gamma_y * cos_a + tmp3 * sin_a, tmp3 * cos_a - gamma_y * sin_a, -sin_bb)
+        };
+        let inv_s = one / s;
+        let (sin_t2, cos_t2) = (y2 * inv_s, x2 * inv_s);
+        let (sin_phi3, cos_phi3) = (splat(self.sin_phi3), splat(self.cos_phi3));
+        let sin_t3 = sin_bend * cos_phi3 - cos_b * sin_phi3;
+        let cos_t3 = cos_b * cos_phi3 + sin_bend * sin_phi3;
+        let s23 = sin_t2 * cos_t3 + cos_t2 * sin_t3;
+        let c23 = cos_t2 * cos_t3 - sin_t2 * sin_t3;
+        // The wrist: the operations of `WristGeometry::of` off the singularity.
+        let u = r02 * c1 + r12 * s1;
+        let v = r12 * c1 - r02 * s1;
+        let (w02, w12, m) = (u * c23 - r22 * s23, v, u * s23 + r22 * c23);
+        let sin5 = (w02 * w02 + w12 * w12).sqrt();
+        let w20 = (r00 * c1 + r10 * s1) * s23 + r20 * c23;
+        let w21 = (r01 * c1 + r11 * s1) * s23 + r21 * c23;
+        ready = ready & sin5.simd_ge(splat(WRIST_SINGULAR));
+        let ready_bits = ready.to_bitmask();
+        if ready_bits == 0 {
+            return;
+        }
+        let psi = atan2_lanes(cy, cx);
+        let t2 = atan2_lanes(y2, x2);
+        let bb = atan2_lanes(sin_bb, cos_b);
+        let t4 = atan2_lanes(w12, w02);
+        let t5 = atan2_lanes(sin5, m);
+        let t6 = atan2_lanes(w21, -w20);
+        // `t1_from_psi`, the bend to t3, and `flipped` for the flip.
+        let t1 = match config.shoulder {
+            Shoulder::Front => psi - beta,
+            Shoulder::Back => psi + beta - splat(PI),
+        };
+        let phi3 = splat(self.phi3);
+        let t3 = if bend_positive { bb - phi3 } else { -bb - phi3 };
+        let (t4, t5, t6) = match config.wrist {
+            Wrist::NoFlip => (t4, t5, t6),
+            Wrist::Flip => (t4 + splat(PI), -t5, t6 - splat(PI)),
+        };
+        let angles = [t1, t2, t3, t4, t5, t6].map(f64x4::to_array);
+        for lane in 0..OPW_LANES {
+            lanes.ready[lane] = ready_bits & (1 << lane) != 0;
+            lanes.t[lane] = std::array::from_fn(|axis| angles[axis][lane]);
+        }
+    }
+
+    /// The solution of lane `lane` of `lanes` (prepared by [`Self::prepare_lanes`]) nearest
+    /// `seed`: exactly what [`Self::solve_opw`] gives for that lane's target and configuration.
+    #[inline]
+    pub fn finish_lane(
+        &self,
+        lanes: &OpwLanes,
+        lane: usize,
+        seed: &[f64; 6],
+        tracking: bool,
+    ) -> Result<IkSolution, IkFailure> {
+        if !lanes.ready[lane] {
+            return self.solve_opw(&lanes.targets[lane], lanes.config, seed, tracking);
+        }
+        let t = &lanes.t[lane];
+        let q = if tracking {
+            self.to_joints_tracking(t, seed)?
+        } else {
+            self.to_joints(t, seed)?
+        };
+        // A ready lane is off every singularity (see `prepare_lanes`).
+        Ok(IkSolution {
+            q,
+            config: lanes.config,
+            singularity: Singularity::default(),
+        })
+    }
+
     #[inline]
     fn opw_target(&self, tip_in_base: &Pose) -> Pose {
         self.base_in_opw_base
@@ -517,7 +672,7 @@ impl OpwSolver {
         if rho2 < p.b * p.b - 1e-15 {
             return None; // wrist centre inside the cylinder of radius |b| around axis 1
         }
-        let shoulder_singular = rho2 - p.b * p.b < 1e-18;
+        let shoulder_singular = rho2 - p.b * p.b < SHOULDER_SINGULAR_RHO2;
         let r = (rho2 - p.b * p.b).max(0.0).sqrt();
         let nx1 = r - p.a1;
         // Axis 1 turns by psi = atan2(c.y, c.x) less the angle beta = atan2(b, r) of the offset b
@@ -566,7 +721,7 @@ impl OpwSolver {
             None => (s1, c1),
         };
         let s = s2.sqrt();
-        if s < 1e-12 {
+        if s < ARM_MIN_REACH {
             return None;
         }
         let cos_a = (s2 + c2 * c2 - k2) / (2.0 * s * c2);
@@ -740,6 +895,70 @@ fn flipped(t: &[f64; 6]) -> [f64; 6] {
     [t[0], t[1], t[2], t[3] + PI, -t[4], t[5] - PI]
 }
 
+/// Poses [`OpwSolver::prepare_lanes`] takes at once.
+pub const OPW_LANES: usize = 4;
+
+/// The seed-independent part of the IK of [`OPW_LANES`] poses in one configuration (see
+/// [`OpwSolver::prepare_lanes`]): fill `targets`, prepare, then finish each lane in order.
+#[derive(Clone, Copy, Debug)]
+pub struct OpwLanes {
+    /// The OPW flange poses in the OPW base (see [`OpwSolver::base_in_opw_base`]).
+    pub targets: [Pose; OPW_LANES],
+    config: Config,
+    /// The OPW angles of each lane, the configuration's wrist applied, where `ready`.
+    t: [[f64; 6]; OPW_LANES],
+    /// Lanes on the common geometry; the others take the scalar path.
+    ready: [bool; OPW_LANES],
+}
+
+impl Default for OpwLanes {
+    fn default() -> Self {
+        OpwLanes {
+            targets: [Pose::IDENTITY; OPW_LANES],
+            config: Config::DEFAULT,
+            t: [[0.0; 6]; OPW_LANES],
+            ready: [false; OPW_LANES],
+        }
+    }
+}
+
+impl OpwLanes {
+    /// Whether lane `lane` took the lane path at the last [`OpwSolver::prepare_lanes`] (else
+    /// [`OpwSolver::finish_lane`] solves it on the scalar path).
+    pub fn ready(&self, lane: usize) -> bool {
+        self.ready.get(lane).copied().unwrap_or(false)
+    }
+}
+
+/// One value of each of the lanes' targets.
+#[inline(always)]
+fn lane_values(targets: &[Pose; OPW_LANES], value: impl Fn(&Pose) -> f64) -> f64x4 {
+    f64x4::new([
+        value(&targets[0]),
+        value(&targets[1]),
+        value(&targets[2]),
+        value(&targets[3]),
+    ])
+}
+
+/// `atan2` lane-wise, as [`atan2_six`] evaluates each of its angles: `wide`'s, and libm's
+/// within [`HALF_TURN_BAND`] of ±pi.
+#[inline]
+fn atan2_lanes(y: f64x4, x: f64x4) -> f64x4 {
+    let a = y.atan2(x);
+    let band = PI - HALF_TURN_BAND;
+    if !a.abs().simd_gt(f64x4::splat(band)).any() {
+        return a;
+    }
+    let (mut t, ya, xa) = (a.to_array(), y.to_array(), x.to_array());
+    for i in 0..OPW_LANES {
+        if t[i].abs() > band {
+            t[i] = atan2(ya[i], xa[i]);
+        }
+    }
+    f64x4::new(t)
+}
+
 /// Joint limit tolerance (rad): values this close outside a limit count as on it.
 pub const LIMIT_TOL: f64 = 1e-12;
 
@@ -766,7 +985,8 @@ fn round_turns(turns: f64) -> f64 {
 pub fn nearest_turn_within(q: f64, seed: f64, lower: f64, upper: f64) -> Option<f64> {
     let k_min = ((lower - LIMIT_TOL - q) / TWO_PI).ceil();
     let k_max = ((upper + LIMIT_TOL - q) / TWO_PI).floor();
-    if k_min > k_max {
+    // Also None for a non-finite q (NaN bounds), where `clamp` would panic.
+    if k_min > k_max || k_min.is_nan() || k_max.is_nan() {
         return None;
     }
     let k = round_turns((seed - q) / TWO_PI).clamp(k_min, k_max);

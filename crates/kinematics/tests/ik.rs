@@ -218,3 +218,130 @@ fn jacobian_matches_finite_differences() {
         }
     }
 }
+
+/// The kinds of OPW target the lane test mixes: the common geometry and each rare path.
+#[derive(Clone, Copy, Debug)]
+enum LaneCase {
+    Random,
+    WristSingular,
+    WristNearSingular,
+    ElbowStretched,
+    HalfTurnAxes,
+    OnAxis1,
+    NearAxis1,
+    OutOfReach,
+    NotFinite,
+}
+
+/// `prepare_lanes` + `finish_lane` give `solve_opw`'s result to the last bit (joint values,
+/// singularity flags, the failure and its value) in every configuration, tracking or not, on
+/// random poses mixed with the rare paths (singular wrist and shoulder, stretched elbow, axes at
+/// ±180°, out of reach, NaN), in every lane; and most random poses take the lane path.
+#[test]
+fn ik_lanes_give_the_bits_of_the_scalar_solver() {
+    use ps_kinematics::{OpwLanes, OPW_LANES};
+    use std::f64::consts::PI;
+    let robot = bundled();
+    let chain = Chain::new(&robot);
+    let s = OpwSolver::from_robot(&robot).unwrap();
+    let cases = [
+        LaneCase::Random,
+        LaneCase::WristSingular,
+        LaneCase::WristNearSingular,
+        LaneCase::ElbowStretched,
+        LaneCase::HalfTurnAxes,
+        LaneCase::OnAxis1,
+        LaneCase::NearAxis1,
+        LaneCase::OutOfReach,
+        LaneCase::NotFinite,
+    ];
+    let p = s.params;
+    let phi3 = p.a2.atan2(p.c3);
+    let to_opw = |tip: &Pose| s.base_in_opw_base().compose(tip).compose(s.opw_flange_in_tip());
+    let mut rng = SmallRng::seed_from_u64(11);
+    let mut lanes = OpwLanes::default();
+    let (mut ready_random, mut random, mut compared) = (0, 0, 0);
+    for _ in 0..20_000 {
+        let mut kinds = [LaneCase::Random; OPW_LANES];
+        for lane in 0..OPW_LANES {
+            // Mostly random poses, as on a path; a rare case in about one lane in three.
+            if rng.random_bool(0.35) {
+                kinds[lane] = cases[rng.random_range(0..cases.len())];
+            }
+            let mut q = random_q(&mut rng, &robot);
+            let target = match kinds[lane] {
+                LaneCase::Random => to_opw(&chain.tip_pose(&q).unwrap()),
+                LaneCase::WristSingular => {
+                    q[4] = 0.0;
+                    to_opw(&chain.tip_pose(&q).unwrap())
+                }
+                LaneCase::WristNearSingular => {
+                    q[4] = (s.sign[4] * 1e-10f64.max(rng.random_range(-1e-8..1e-8)) - s.offset[4]) * s.sign[4];
+                    to_opw(&chain.tip_pose(&q).unwrap())
+                }
+                LaneCase::ElbowStretched => {
+                    q[2] = (-phi3 - s.offset[2]) * s.sign[2];
+                    to_opw(&chain.tip_pose(&q).unwrap())
+                }
+                LaneCase::HalfTurnAxes => {
+                    for axis in [0, 3, 5] {
+                        if rng.random_bool(0.5) {
+                            let half = if rng.random_bool(0.5) { PI } else { -PI };
+                            q[axis] = (half - s.offset[axis]) * s.sign[axis];
+                        }
+                    }
+                    to_opw(&chain.tip_pose(&q).unwrap())
+                }
+                LaneCase::OnAxis1 | LaneCase::NearAxis1 => {
+                    let r = to_opw(&chain.tip_pose(&q).unwrap()).rotation;
+                    let x = if matches!(kinds[lane], LaneCase::OnAxis1) {
+                        0.0
+                    } else {
+                        3e-10
+                    };
+                    let centre = nalgebra::Vector3::new(x, 0.0, rng.random_range(0.8..1.5));
+                    Pose::new(r, centre + r.column(2) * p.c4)
+                }
+                LaneCase::OutOfReach => {
+                    let mut t = to_opw(&chain.tip_pose(&q).unwrap());
+                    t.translation *= 4.0;
+                    t
+                }
+                LaneCase::NotFinite => {
+                    let mut t = to_opw(&chain.tip_pose(&q).unwrap());
+                    t.translation.y = f64::NAN;
+                    t
+                }
+            };
+            lanes.targets[lane] = target;
+        }
+        let config = Config::from_index(rng.random_range(0..8));
+        s.prepare_lanes(&mut lanes, config);
+        for lane in 0..OPW_LANES {
+            let seed = random_q(&mut rng, &robot);
+            let tracking = rng.random_bool(0.5);
+            let scalar = s.solve_opw(&lanes.targets[lane], config, &seed, tracking);
+            if let (LaneCase::Random, Ok(sol)) = (kinds[lane], &scalar) {
+                // A solution off the singularities: the lane path found it.
+                if !sol.singularity.any() {
+                    random += 1;
+                    ready_random += lanes.ready(lane) as usize;
+                }
+            }
+            let batched = s.finish_lane(&lanes, lane, &seed, tracking);
+            match (scalar, batched) {
+                (Ok(a), Ok(b)) => {
+                    let bits = |q: &[f64; 6]| q.map(f64::to_bits);
+                    assert_eq!(bits(&a.q), bits(&b.q), "{:?} lane {lane} {config}", kinds[lane]);
+                    assert_eq!((a.config, a.singularity), (b.config, b.singularity));
+                }
+                (a, b) => assert_eq!(format!("{a:?}"), format!("{b:?}"), "{:?} lane {lane}", kinds[lane]),
+            }
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 80_000);
+    // Every random pose solved off the singularities went through the lanes.
+    assert!(random > 10_000, "{random}");
+    assert_eq!(ready_random, random);
+}
