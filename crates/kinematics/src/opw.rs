@@ -965,8 +965,19 @@ pub const LIMIT_TOL: f64 = 1e-12;
 /// `q + 2πk` closest to `seed`.
 #[inline]
 pub fn nearest_turn(q: f64, seed: f64) -> f64 {
-    q + TWO_PI * round_turns((seed - q) / TWO_PI)
+    let d = seed - q;
+    // Within less than half a turn of the seed (a path's next node, nearly always) the turn
+    // count is zero with the sign of d / 2π, which is d's: `round_turns`' bits without the
+    // division.
+    if d.abs() < NO_TURN_BELOW_RAD {
+        return q + TWO_PI * 0.0f64.copysign(d);
+    }
+    q + TWO_PI * round_turns(d / TWO_PI)
 }
+
+/// Seed distances (rad) for which `(seed - q) / 2π` surely rounds to zero turns: below pi by
+/// far more than the division's rounding.
+const NO_TURN_BELOW_RAD: f64 = 3.0;
 
 /// `turns.round()`, without the call when `|turns| < 0.5` (a path's next sample, nearly always),
 /// where `round` gives zero with the sign of `turns`: the same bits either way. (`round` is a
@@ -1098,6 +1109,51 @@ mod tests {
             assert_eq!(round_turns(v).to_bits(), v.round().to_bits(), "{v:e}");
         }
         assert!(round_turns(f64::NAN).is_nan());
+    }
+
+    /// `nearest_turn` skips the division below [`NO_TURN_BELOW_RAD`]: the bits of the formula
+    /// with it, at random values, at the threshold, near half and whole turns, signed zeros and
+    /// non-finite values.
+    #[test]
+    fn nearest_turn_is_the_division_formula_to_the_bit() {
+        use crate::sampling::seeded_rng;
+        use rand::Rng;
+        let reference = |q: f64, seed: f64| q + TWO_PI * (((seed - q) / TWO_PI).round());
+        let mut rng = seeded_rng(3);
+        let mut pairs: Vec<(f64, f64)> = (0..200_000)
+            .map(|_| (rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0)))
+            .collect();
+        for d in [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            3.0,
+            -3.0,
+            PI,
+            -PI,
+            TWO_PI,
+            0.5 * TWO_PI,
+            7.0,
+        ] {
+            for q in [0.0, -0.0, 1.0, -2.5, 1e-17] {
+                let d_next = f64::from_bits(d.to_bits() + 1);
+                pairs.extend([(q, q + d), (q, q - d), (q, q + d_next), (q, q - d_next)]);
+            }
+        }
+        pairs.extend([
+            (f64::NAN, 0.0),
+            (0.0, f64::NAN),
+            (f64::INFINITY, 1.0),
+            (1.0, f64::NEG_INFINITY),
+        ]);
+        for (q, seed) in pairs {
+            let (got, want) = (nearest_turn(q, seed), reference(q, seed));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "{q:e} {seed:e}"
+            );
+        }
     }
 
     /// Distance in units in the last place between two finite f64 (through zero across signs).

@@ -28,7 +28,7 @@ use crate::geometry::GeometricPath;
 use crate::MotionError;
 use nalgebra::{Matrix3, Vector3};
 use ps_dynamics::central_differences;
-use ps_kinematics::{ArmIk, Config, IkFailure, OpwSolver};
+use ps_kinematics::{ArmIk, Config, IkFailure, OpwLanes, OpwSolver, OPW_LANES};
 use ps_model::Pose;
 
 /// What to do when the programmed speed would drive a joint past its speed limit.
@@ -887,6 +887,10 @@ struct NodeTargets<'p> {
     /// The entry used last (looked at first) and the one to replace next.
     last: usize,
     next: usize,
+    /// For an OPW arm: the targets of nodes `lanes_first..lanes_first + OPW_LANES`, their
+    /// seed-independent IK prepared together (see [`OpwSolver::prepare_lanes`]).
+    lanes: OpwLanes,
+    lanes_first: usize,
 }
 
 /// TCP rotations whose products [`NodeTargets`] keeps (the bundled ISO cube has 14 bitwise
@@ -921,6 +925,8 @@ impl<'p> NodeTargets<'p> {
             entries: [None; NODE_TARGET_ROTATIONS],
             last: 0,
             next: 0,
+            lanes: OpwLanes::default(),
+            lanes_first: usize::MAX,
         }
     }
 
@@ -1199,17 +1205,33 @@ impl<'a> MotionPlanner<'a> {
     ) -> Result<ps_kinematics::Singularity, PathFailure> {
         let tcp_in_wobj = &self.grid_tcp_in_wobj[j];
         let s = self.grid_s[j];
-        let target = targets.at(tcp_in_wobj);
         let result = match (targets.opw, <&[f64; 6]>::try_from(seed)) {
             (Some(opw), Ok(seed6)) if q.len() == 6 => {
-                opw.solve_opw(&target, self.options.config, seed6, tracking).map(|sol| {
+                // Node j and the next ones share the configuration: their geometry in lanes,
+                // each node's turn choice from its seed in order (the same bits as solve_opw).
+                let lane = match j.checked_sub(targets.lanes_first) {
+                    Some(lane) if lane < OPW_LANES => lane,
+                    _ => {
+                        let last = self.grid_tcp_in_wobj.len() - 1;
+                        for lane in 0..OPW_LANES {
+                            targets.lanes.targets[lane] = targets.at(&self.grid_tcp_in_wobj[(j + lane).min(last)]);
+                        }
+                        opw.prepare_lanes(&mut targets.lanes, self.options.config);
+                        targets.lanes_first = j;
+                        0
+                    }
+                };
+                opw.finish_lane(&targets.lanes, lane, seed6, tracking).map(|sol| {
                     q.copy_from_slice(&sol.q);
                     sol.singularity
                 })
             }
             // A seed or output of the wrong length: solve_near says so.
             (Some(_), _) => return self.solve_pose(targets.wobj_in_base, tcp_in_wobj, s, j, seed, tracking, q),
-            (None, _) => self.ik.solve_near(&target, self.options.config, seed, tracking, q),
+            (None, _) => {
+                let target = targets.at(tcp_in_wobj);
+                self.ik.solve_near(&target, self.options.config, seed, tracking, q)
+            }
         };
         result.map_err(|e| self.path_failure(e, targets.wobj_in_base, tcp_in_wobj, s, j))
     }
