@@ -516,7 +516,7 @@ impl OpwSolver {
             }
         };
         let s = s2.sqrt();
-        ready = ready & s.simd_ge(splat(ARM_MIN_REACH));
+        ready &= s.simd_ge(splat(ARM_MIN_REACH));
         let cos_a = (s2 + c2 * c2 - k2) / (splat(2.0) * s * c2);
         let cos_b = (s2 - c2 * c2 - k2) / (splat(2.0) * c2 * splat(self.k));
         // In reach, and not elbow-singular (which implies cos_b in reach).
@@ -549,7 +549,7 @@ impl OpwSolver {
         let sin5 = (w02 * w02 + w12 * w12).sqrt();
         let w20 = (r00 * c1 + r10 * s1) * s23 + r20 * c23;
         let w21 = (r01 * c1 + r11 * s1) * s23 + r21 * c23;
-        ready = ready & sin5.simd_ge(splat(WRIST_SINGULAR));
+        ready &= sin5.simd_ge(splat(WRIST_SINGULAR));
         let ready_bits = ready.to_bitmask();
         if ready_bits == 0 {
             return;
@@ -572,10 +572,8 @@ impl OpwSolver {
             Wrist::Flip => (t4 + splat(PI), -t5, t6 - splat(PI)),
         };
         let angles = [t1, t2, t3, t4, t5, t6].map(f64x4::to_array);
-        for lane in 0..OPW_LANES {
-            lanes.ready[lane] = ready_bits & (1 << lane) != 0;
-            lanes.t[lane] = std::array::from_fn(|axis| angles[axis][lane]);
-        }
+        lanes.ready = std::array::from_fn(|lane| ready_bits & (1 << lane) != 0);
+        lanes.t = std::array::from_fn(|lane| angles.map(|axis| axis[lane]));
     }
 
     /// The solution of lane `lane` of `lanes` (prepared by [`Self::prepare_lanes`]) nearest
