@@ -549,17 +549,18 @@ impl OpwSolver {
         let sin5 = (w02 * w02 + w12 * w12).sqrt();
         let w20 = (r00 * c1 + r10 * s1) * s23 + r20 * c23;
         let w21 = (r01 * c1 + r11 * s1) * s23 + r21 * c23;
-        ready &= sin5.simd_ge(splat(WRIST_SINGULAR));
+        // Off the singular wrist; finite entries of the rows t6 takes (the other angles' arguments
+        // are finite where the arm's tests pass): the lanes' atan2 needs no infinity.
+        ready &= sin5.simd_ge(splat(WRIST_SINGULAR)) & w20.is_finite() & w21.is_finite();
         let ready_bits = ready.to_bitmask();
         if ready_bits == 0 {
             return;
         }
-        let psi = atan2_lanes(cy, cx);
-        let t2 = atan2_lanes(y2, x2);
-        let bb = atan2_lanes(sin_bb, cos_b);
-        let t4 = atan2_lanes(w12, w02);
-        let t5 = atan2_lanes(sin5, m);
-        let t6 = atan2_lanes(w21, -w20);
+        let [psi, t2, bb, t4, t5, t6] = atan2_lanes(
+            [cy, y2, sin_bb, w12, sin5, w21].map(f64x4::to_array),
+            [cx, x2, cos_b, w02, m, -w20].map(f64x4::to_array),
+        )
+        .map(f64x4::new);
         // `t1_from_psi`, the bend to t3, and `flipped` for the flip.
         let t1 = match config.shoulder {
             Shoulder::Front => psi - beta,
@@ -939,23 +940,119 @@ fn lane_values(targets: &[Pose; OPW_LANES], value: impl Fn(&Pose) -> f64) -> f64
     ])
 }
 
-/// `atan2` lane-wise, as [`atan2_six`] evaluates each of its angles: `wide`'s, and libm's
-/// within [`HALF_TURN_BAND`] of ±pi.
+/// Six angles of [`OPW_LANES`] lanes, `atan2(y[a][l], x[a][l])`, with the bits [`atan2_six`]
+/// gives each of them where the arguments are finite: [`atan2_vcl`] on every value (compiled
+/// for AVX where the CPU has it: four lanes an instruction, against the two of `wide`'s
+/// SSE2 build), then libm's within [`HALF_TURN_BAND`] of ±pi as in `atan2_six`.
 #[inline]
-fn atan2_lanes(y: f64x4, x: f64x4) -> f64x4 {
-    let a = y.atan2(x);
-    let band = PI - HALF_TURN_BAND;
-    if !a.abs().simd_gt(f64x4::splat(band)).any() {
-        return a;
+fn atan2_lanes(y: [[f64; OPW_LANES]; 6], x: [[f64; OPW_LANES]; 6]) -> [[f64; OPW_LANES]; 6] {
+    let mut t = [[0.0; OPW_LANES]; 6];
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, just checked.
+        unsafe { atan2_vcl_avx(&y, &x, &mut t) };
+    } else {
+        atan2_vcl_all(&y, &x, &mut t);
     }
-    let (mut t, ya, xa) = (a.to_array(), y.to_array(), x.to_array());
-    for i in 0..OPW_LANES {
-        if t[i].abs() > band {
-            t[i] = atan2(ya[i], xa[i]);
+    #[cfg(not(target_arch = "x86_64"))]
+    atan2_vcl_all(&y, &x, &mut t);
+    let band = PI - HALF_TURN_BAND;
+    for a in 0..6 {
+        for l in 0..OPW_LANES {
+            if t[a][l].abs() > band {
+                t[a][l] = atan2(y[a][l], x[a][l]);
+            }
         }
     }
-    f64x4::new(t)
+    t
 }
+
+/// [`atan2_vcl`] of every value, branch-free lane by lane (the compiler packs the loop).
+#[inline(always)]
+fn atan2_vcl_all(y: &[[f64; OPW_LANES]; 6], x: &[[f64; OPW_LANES]; 6], t: &mut [[f64; OPW_LANES]; 6]) {
+    let (y, x) = (y.as_flattened(), x.as_flattened());
+    for (t, (&y, &x)) in t.as_flattened_mut().iter_mut().zip(y.iter().zip(x)) {
+        *t = atan2_vcl(y, x);
+    }
+}
+
+/// [`atan2_vcl_all`] compiled for AVX. AVX's packed arithmetic rounds as SSE2's does (IEEE
+/// 754), and without the `fma` feature nothing is fused: the same bits.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn atan2_vcl_avx(y: &[[f64; OPW_LANES]; 6], x: &[[f64; OPW_LANES]; 6], t: &mut [[f64; OPW_LANES]; 6]) {
+    atan2_vcl_all(y, x, t)
+}
+
+/// Cephes' rational approximation `atan z = z + z³ P(z²) / Q(z²)` on |z| <= tan(pi/8)
+/// (Moshier's `atan.c`; the coefficients of Agner Fog's vector class library and of `wide`),
+/// lowest degree first.
+const ATAN_P: [f64; 5] = [
+    -64.85021904942025,
+    -122.88666844901361,
+    -75.00855792314705,
+    -16.157537187333652,
+    -0.8750608600031904,
+];
+const ATAN_Q: [f64; 5] = [
+    194.5506571482614,
+    485.3903996359137,
+    432.88106049129027,
+    165.02700983169885,
+    24.858464901423062,
+];
+/// pi/2 less its double `FRAC_PI_2`: the low part added back to the reduced angle's offset.
+const ATAN_MORE_BITS: f64 = 6.123233995736766e-17;
+
+/// The vector class library's atan2 (`wide`'s `f64x4::atan2` and `f64x2::atan2` as built for
+/// SSE2 without FMA) for one lane, operation for operation and so to the bit, for finite
+/// arguments (the lanes' arguments are finite, see `prepare_lanes`; `wide` treats two
+/// infinities apart). Reduction to the first octant, then to |z| <= tan(pi/8) by the offsets
+/// pi/4 (t in [0.66, 1 + sqrt 2]) or pi/2 (beyond), the rational [`ATAN_P`] / [`ATAN_Q`], the
+/// octant and the signs restored. Written with selects only, so that the lanes' loop packs.
+#[inline(always)]
+fn atan2_vcl(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, SQRT_2};
+    // All ones where true: the selects below are bit operations, no branches.
+    let mask = |c: bool| 0u64.wrapping_sub(c as u64);
+    let select = |m: u64, a: f64, b: f64| f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
+    let (x1, y1) = (x.abs(), y.abs());
+    let swap = mask(y1 > x1);
+    let (x2, y2) = (select(swap, y1, x1), select(swap, x1, y1));
+    let t = y2 / x2;
+    let not_big = mask(t <= SQRT_2 + 1.0);
+    let not_small = mask(t >= 0.66);
+    let offset = select(not_big, FRAC_PI_4, FRAC_PI_2);
+    let offset = select(not_small, offset, 0.0);
+    let low = select(not_big, ATAN_MORE_BITS * 0.5, ATAN_MORE_BITS);
+    let low = select(not_small, low, 0.0);
+    let a = select(not_big, t, 0.0);
+    let a = select(not_small, a - 1.0, a);
+    let b = select(not_big, 1.0, 0.0);
+    let b = select(not_small, b + t, b);
+    let z = a / b;
+    let zz = z * z;
+    let zz2 = zz * zz;
+    let zz4 = zz2 * zz2;
+    let (p, q) = (&ATAN_P, &ATAN_Q);
+    // `wide`'s polynomial_4 and polynomial_5n (Q monic), their order of operations.
+    let px = ((p[3] * zz + p[2]) * zz2 + (p[1] * zz + p[0])) + p[4] * zz4;
+    let qx = zz2 * (zz * q[3] + q[2]) + (zz4 * (q[4] + zz) + (zz * q[1] + q[0]));
+    let mut re = (px / qx) * (z * zz) + z;
+    re += offset + low;
+    re = select(swap, FRAC_PI_2 - re, re);
+    // Both arguments ±0: zero (signed below).
+    re = select(mask((x.to_bits() | y.to_bits()) & !SIGN_BIT == 0), 0.0, re);
+    re = select(mask(x.is_sign_negative()), PI - re, re);
+    // The sign of y.
+    f64::from_bits(re.to_bits() ^ (y.to_bits() & SIGN_BIT))
+}
+
+/// The sign bit of an f64.
+const SIGN_BIT: u64 = 1 << 63;
 
 /// Joint limit tolerance (rad): values this close outside a limit count as on it.
 pub const LIMIT_TOL: f64 = 1e-12;
@@ -1151,6 +1248,54 @@ mod tests {
                 got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
                 "{q:e} {seed:e}"
             );
+        }
+    }
+
+    /// The lanes' atan2 ([`atan2_lanes`], on AVX where the CPU has it, and the portable
+    /// [`atan2_vcl`]) has the bits of `wide`'s `f64x4::atan2` and `f64x2::atan2` ([`atan2_six`]'s)
+    /// at finite arguments of every magnitude and sign, signed zeros, and near ±pi.
+    #[test]
+    fn atan2_lanes_are_wides_atan2_to_the_bit() {
+        use crate::sampling::{seeded_rng, SmallRng};
+        use rand::Rng;
+        let mut rng = seeded_rng(5);
+        let mut pairs = Vec::new();
+        for _ in 0..240_000 {
+            let mag = |rng: &mut SmallRng| 10f64.powf(rng.random_range(-300.0..300.0));
+            let sign = |rng: &mut SmallRng| if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            pairs.push((sign(&mut rng) * mag(&mut rng), sign(&mut rng) * mag(&mut rng)));
+            // Ratios near the reduction's thresholds 0.66 and 1 + sqrt 2, and near ±pi.
+            let x = sign(&mut rng) * rng.random_range(0.1..10.0);
+            let ratio = [0.66, std::f64::consts::SQRT_2 + 1.0, 1.0, 1e-17][rng.random_range(0..4)];
+            pairs.push((x * ratio * (1.0 + rng.random_range(-1e-15..1e-15)), x));
+        }
+        for &v in &[0.0, -0.0, 1.0, -1.0, 5e-324, -2.5] {
+            for &w in &[0.0, -0.0, 1.0, -1.0, 3.0, -5e-324] {
+                pairs.push((v, w));
+            }
+        }
+        for chunk in pairs.chunks_exact(24) {
+            let y: [[f64; OPW_LANES]; 6] = std::array::from_fn(|a| std::array::from_fn(|l| chunk[4 * a + l].0));
+            let x: [[f64; OPW_LANES]; 6] = std::array::from_fn(|a| std::array::from_fn(|l| chunk[4 * a + l].1));
+            let got = atan2_lanes(y, x);
+            for a in 0..6 {
+                let yw = f64x4::new(y[a]);
+                let want_4 = yw.atan2(f64x4::new(x[a])).to_array();
+                let six = atan2_six(
+                    [y[a][0], y[a][1], y[a][2], y[a][3], y[a][0], y[a][1]],
+                    [x[a][0], x[a][1], x[a][2], x[a][3], x[a][0], x[a][1]],
+                );
+                for l in 0..OPW_LANES {
+                    let (g, v) = (got[a][l], atan2_vcl(y[a][l], x[a][l]));
+                    assert_eq!(g.to_bits(), six[l].to_bits(), "atan2({:e}, {:e})", y[a][l], x[a][l]);
+                    if g.abs() <= PI - HALF_TURN_BAND {
+                        assert_eq!(v.to_bits(), want_4[l].to_bits(), "atan2({:e}, {:e})", y[a][l], x[a][l]);
+                    }
+                }
+                // atan2_six's two-lane half: the same function.
+                assert_eq!(six[4].to_bits(), six[0].to_bits());
+                assert_eq!(six[5].to_bits(), six[1].to_bits());
+            }
         }
     }
 
