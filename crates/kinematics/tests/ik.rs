@@ -342,6 +342,17 @@ fn ik_lanes_give_the_bits_of_the_scalar_solver() {
         }
     }
     assert_eq!(compared, 80_000);
+    // An arm with a shoulder offset b takes the scalar path in every lane, with its result.
+    let mut offset_arm = s.clone();
+    offset_arm.params.b = 0.05;
+    offset_arm.prepare_lanes(&mut lanes, Config::DEFAULT);
+    for lane in 0..OPW_LANES {
+        assert!(!lanes.ready(lane));
+        let seed = random_q(&mut rng, &robot);
+        let scalar = offset_arm.solve_opw(&lanes.targets[lane], Config::DEFAULT, &seed, true);
+        let batched = offset_arm.finish_lane(&lanes, lane, &seed, true);
+        assert_eq!(format!("{scalar:?}"), format!("{batched:?}"));
+    }
     // Every random pose solved off the singularities went through the lanes.
     assert!(random > 10_000, "{random}");
     assert_eq!(ready_random, random);
