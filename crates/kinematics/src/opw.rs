@@ -143,6 +143,11 @@ const WRIST_SINGULAR: f64 = 1e-10;
 const ELBOW_SINGULAR: f64 = 1e-12;
 /// acos arguments beyond +-(1 + this) are out of reach.
 const REACH_TOL: f64 = 1e-10;
+/// Squared distance (m²) of the wrist centre from axis 1 (less b²) below which the shoulder
+/// counts as singular.
+const SHOULDER_SINGULAR_RHO2: f64 = 1e-18;
+/// Distances (m) from axis 2 to the wrist centre below which the arm has no solution.
+const ARM_MIN_REACH: f64 = 1e-12;
 /// Joint vectors at which the derived OPW model is checked against the URDF's FK, and their seed.
 const OPW_CHECK_SAMPLES: usize = 64;
 const OPW_CHECK_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -450,6 +455,155 @@ impl OpwSolver {
         })
     }
 
+    /// The seed-independent part of [`Self::solve_opw`] for the [`OPW_LANES`] poses in
+    /// `lanes.targets` (OPW flange in the OPW base) in `config`, evaluated in SIMD lanes; then
+    /// [`Self::finish_lane`] gives each pose's solution from its seed. A path's consecutive
+    /// timing nodes share the configuration, and the geometry of a node needs the seed only on
+    /// the rare paths (wrist centre on axis 1, singular wrist), so several nodes' square roots,
+    /// divisions and inverse trigonometric functions can run side by side before the per-node
+    /// turn choice is made in order.
+    ///
+    /// Every lane performs the scalar path's operations in its order (IEEE-rounded lane-wise
+    /// arithmetic, the same vectorised atan2), so a lane's angles are the scalar path's bits.
+    /// Lanes off the common geometry (out of reach, any singularity, non-finite values) and
+    /// arms with a shoulder offset `b != 0` are left to the scalar path by `finish_lane`.
+    pub fn prepare_lanes(&self, lanes: &mut OpwLanes, config: Config) {
+        lanes.config = config;
+        lanes.ready = [false; OPW_LANES];
+        let p = &self.params;
+        if p.b != 0.0 {
+            // The offset's angle beta takes hypot and a scalar atan2: the scalar path.
+            return;
+        }
+        let targets = &lanes.targets;
+        let rot = |i: usize, j: usize| lane_values(targets, |t| t.rotation[(i, j)]);
+        let (r00, r01, r02) = (rot(0, 0), rot(0, 1), rot(0, 2));
+        let (r10, r11, r12) = (rot(1, 0), rot(1, 1), rot(1, 2));
+        let (r20, r21, r22) = (rot(2, 0), rot(2, 1), rot(2, 2));
+        let splat = f64x4::splat;
+        // The arm: the operations of `arm_geometry` with b = 0 (beta = b, sin 0, cos 1).
+        let c4 = splat(p.c4);
+        let cx = lane_values(targets, |t| t.translation.x) - r02 * c4;
+        let cy = lane_values(targets, |t| t.translation.y) - r12 * c4;
+        let cz = lane_values(targets, |t| t.translation.z) - r22 * c4;
+        let rho2 = cx * cx + cy * cy;
+        let rho2_off = rho2 - splat(p.b * p.b);
+        // Not shoulder-singular (and so neither inside the offset's cylinder nor on axis 1).
+        let mut ready = rho2_off.simd_ge(splat(SHOULDER_SINGULAR_RHO2));
+        let r = rho2_off.max(splat(0.0)).sqrt();
+        let nx1 = r - splat(p.a1);
+        let (beta, sin_beta, cos_beta) = (splat(p.b), splat(0.0), splat(1.0));
+        let inv_rho = splat(1.0) / rho2.sqrt();
+        let (sin_psi, cos_psi) = (cy * inv_rho, cx * inv_rho);
+        let tmp3 = cz - splat(p.c1);
+        let k2 = splat(self.k * self.k);
+        let c2 = splat(p.c2);
+        let (s1, c1, s2, gamma_y) = match config.shoulder {
+            Shoulder::Front => (
+                sin_psi * cos_beta - cos_psi * sin_beta,
+                cos_psi * cos_beta + sin_psi * sin_beta,
+                nx1 * nx1 + tmp3 * tmp3,
+                nx1,
+            ),
+            Shoulder::Back => {
+                let n2 = nx1 + splat(2.0 * p.a1);
+                (
+                    -(sin_psi * cos_beta + cos_psi * sin_beta),
+                    -(cos_psi * cos_beta - sin_psi * sin_beta),
+                    n2 * n2 + tmp3 * tmp3,
+                    -n2,
+                )
+            }
+        };
+        let s = s2.sqrt();
+        ready &= s.simd_ge(splat(ARM_MIN_REACH));
+        let cos_a = (s2 + c2 * c2 - k2) / (splat(2.0) * s * c2);
+        let cos_b = (s2 - c2 * c2 - k2) / (splat(2.0) * c2 * splat(self.k));
+        // In reach, and not elbow-singular (which implies cos_b in reach).
+        ready = ready & cos_a.abs().simd_le(splat(1.0 + REACH_TOL)) & cos_b.abs().simd_le(splat(1.0 - ELBOW_SINGULAR));
+        let one = splat(1.0);
+        let cos_a = cos_a.max(-one).min(one);
+        let cos_b = cos_b.max(-one).min(one);
+        let sin_a = ((one - cos_a) * (one + cos_a)).sqrt();
+        let sin_bb = ((one - cos_b) * (one + cos_b)).sqrt();
+        let bend_positive = matches!(
+            (config.shoulder, config.elbow),
+            (Shoulder::Front, Elbow::Up) | (Shoulder::Back, Elbow::Down)
+        );
+        let (y2, x2, sin_bend) = if bend_positive {
+            (gamma_y * cos_a - tmp3 * sin_a, tmp3 * cos_a + gamma_y * sin_a, sin_bb)
+        } else {
+            (gamma_y * cos_a + tmp3 * sin_a, tmp3 * cos_a - gamma_y * sin_a, -sin_bb)
+        };
+        let inv_s = one / s;
+        let (sin_t2, cos_t2) = (y2 * inv_s, x2 * inv_s);
+        let (sin_phi3, cos_phi3) = (splat(self.sin_phi3), splat(self.cos_phi3));
+        let sin_t3 = sin_bend * cos_phi3 - cos_b * sin_phi3;
+        let cos_t3 = cos_b * cos_phi3 + sin_bend * sin_phi3;
+        let s23 = sin_t2 * cos_t3 + cos_t2 * sin_t3;
+        let c23 = cos_t2 * cos_t3 - sin_t2 * sin_t3;
+        // The wrist: the operations of `WristGeometry::of` off the singularity.
+        let u = r02 * c1 + r12 * s1;
+        let v = r12 * c1 - r02 * s1;
+        let (w02, w12, m) = (u * c23 - r22 * s23, v, u * s23 + r22 * c23);
+        let sin5 = (w02 * w02 + w12 * w12).sqrt();
+        let w20 = (r00 * c1 + r10 * s1) * s23 + r20 * c23;
+        let w21 = (r01 * c1 + r11 * s1) * s23 + r21 * c23;
+        // Off the singular wrist; finite entries of the rows t6 takes (the other angles' arguments
+        // are finite where the arm's tests pass): the lanes' atan2 needs no infinity.
+        ready &= sin5.simd_ge(splat(WRIST_SINGULAR)) & w20.is_finite() & w21.is_finite();
+        let ready_bits = ready.to_bitmask();
+        if ready_bits == 0 {
+            return;
+        }
+        let [psi, t2, bb, t4, t5, t6] = atan2_lanes(
+            [cy, y2, sin_bb, w12, sin5, w21].map(f64x4::to_array),
+            [cx, x2, cos_b, w02, m, -w20].map(f64x4::to_array),
+        )
+        .map(f64x4::new);
+        // `t1_from_psi`, the bend to t3, and `flipped` for the flip.
+        let t1 = match config.shoulder {
+            Shoulder::Front => psi - beta,
+            Shoulder::Back => psi + beta - splat(PI),
+        };
+        let phi3 = splat(self.phi3);
+        let t3 = if bend_positive { bb - phi3 } else { -bb - phi3 };
+        let (t4, t5, t6) = match config.wrist {
+            Wrist::NoFlip => (t4, t5, t6),
+            Wrist::Flip => (t4 + splat(PI), -t5, t6 - splat(PI)),
+        };
+        let angles = [t1, t2, t3, t4, t5, t6].map(f64x4::to_array);
+        lanes.ready = std::array::from_fn(|lane| ready_bits & (1 << lane) != 0);
+        lanes.t = std::array::from_fn(|lane| angles.map(|axis| axis[lane]));
+    }
+
+    /// The solution of lane `lane` of `lanes` (prepared by [`Self::prepare_lanes`]) nearest
+    /// `seed`: exactly what [`Self::solve_opw`] gives for that lane's target and configuration.
+    #[inline]
+    pub fn finish_lane(
+        &self,
+        lanes: &OpwLanes,
+        lane: usize,
+        seed: &[f64; 6],
+        tracking: bool,
+    ) -> Result<IkSolution, IkFailure> {
+        if !lanes.ready[lane] {
+            return self.solve_opw(&lanes.targets[lane], lanes.config, seed, tracking);
+        }
+        let t = &lanes.t[lane];
+        let q = if tracking {
+            self.to_joints_tracking(t, seed)?
+        } else {
+            self.to_joints(t, seed)?
+        };
+        // A ready lane is off every singularity (see `prepare_lanes`).
+        Ok(IkSolution {
+            q,
+            config: lanes.config,
+            singularity: Singularity::default(),
+        })
+    }
+
     #[inline]
     fn opw_target(&self, tip_in_base: &Pose) -> Pose {
         self.base_in_opw_base
@@ -517,7 +671,7 @@ impl OpwSolver {
         if rho2 < p.b * p.b - 1e-15 {
             return None; // wrist centre inside the cylinder of radius |b| around axis 1
         }
-        let shoulder_singular = rho2 - p.b * p.b < 1e-18;
+        let shoulder_singular = rho2 - p.b * p.b < SHOULDER_SINGULAR_RHO2;
         let r = (rho2 - p.b * p.b).max(0.0).sqrt();
         let nx1 = r - p.a1;
         // Axis 1 turns by psi = atan2(c.y, c.x) less the angle beta = atan2(b, r) of the offset b
@@ -566,7 +720,7 @@ impl OpwSolver {
             None => (s1, c1),
         };
         let s = s2.sqrt();
-        if s < 1e-12 {
+        if s < ARM_MIN_REACH {
             return None;
         }
         let cos_a = (s2 + c2 * c2 - k2) / (2.0 * s * c2);
@@ -740,14 +894,185 @@ fn flipped(t: &[f64; 6]) -> [f64; 6] {
     [t[0], t[1], t[2], t[3] + PI, -t[4], t[5] - PI]
 }
 
+/// Poses [`OpwSolver::prepare_lanes`] takes at once.
+pub const OPW_LANES: usize = 4;
+
+/// The seed-independent part of the IK of [`OPW_LANES`] poses in one configuration (see
+/// [`OpwSolver::prepare_lanes`]): fill `targets`, prepare, then finish each lane in order.
+#[derive(Clone, Copy, Debug)]
+pub struct OpwLanes {
+    /// The OPW flange poses in the OPW base (see [`OpwSolver::base_in_opw_base`]).
+    pub targets: [Pose; OPW_LANES],
+    config: Config,
+    /// The OPW angles of each lane, the configuration's wrist applied, where `ready`.
+    t: [[f64; 6]; OPW_LANES],
+    /// Lanes on the common geometry; the others take the scalar path.
+    ready: [bool; OPW_LANES],
+}
+
+impl Default for OpwLanes {
+    fn default() -> Self {
+        OpwLanes {
+            targets: [Pose::IDENTITY; OPW_LANES],
+            config: Config::DEFAULT,
+            t: [[0.0; 6]; OPW_LANES],
+            ready: [false; OPW_LANES],
+        }
+    }
+}
+
+impl OpwLanes {
+    /// Whether lane `lane` took the lane path at the last [`OpwSolver::prepare_lanes`] (else
+    /// [`OpwSolver::finish_lane`] solves it on the scalar path).
+    pub fn ready(&self, lane: usize) -> bool {
+        self.ready.get(lane).copied().unwrap_or(false)
+    }
+}
+
+/// One value of each of the lanes' targets.
+#[inline(always)]
+fn lane_values(targets: &[Pose; OPW_LANES], value: impl Fn(&Pose) -> f64) -> f64x4 {
+    f64x4::new([
+        value(&targets[0]),
+        value(&targets[1]),
+        value(&targets[2]),
+        value(&targets[3]),
+    ])
+}
+
+/// Six angles of [`OPW_LANES`] lanes, `atan2(y[a][l], x[a][l])`, with the bits [`atan2_six`]
+/// gives each of them where the arguments are finite: [`atan2_vcl`] on every value (compiled
+/// for AVX where the CPU has it: four lanes an instruction, against the two of `wide`'s
+/// SSE2 build), then libm's within [`HALF_TURN_BAND`] of ±pi as in `atan2_six`.
+#[inline]
+fn atan2_lanes(y: [[f64; OPW_LANES]; 6], x: [[f64; OPW_LANES]; 6]) -> [[f64; OPW_LANES]; 6] {
+    let mut t = [[0.0; OPW_LANES]; 6];
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, just checked.
+        unsafe { atan2_vcl_avx(&y, &x, &mut t) };
+    } else {
+        atan2_vcl_all(&y, &x, &mut t);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    atan2_vcl_all(&y, &x, &mut t);
+    let band = PI - HALF_TURN_BAND;
+    for a in 0..6 {
+        for l in 0..OPW_LANES {
+            if t[a][l].abs() > band {
+                t[a][l] = atan2(y[a][l], x[a][l]);
+            }
+        }
+    }
+    t
+}
+
+/// [`atan2_vcl`] of every value, branch-free lane by lane (the compiler packs the loop).
+#[inline(always)]
+fn atan2_vcl_all(y: &[[f64; OPW_LANES]; 6], x: &[[f64; OPW_LANES]; 6], t: &mut [[f64; OPW_LANES]; 6]) {
+    let (y, x) = (y.as_flattened(), x.as_flattened());
+    for (t, (&y, &x)) in t.as_flattened_mut().iter_mut().zip(y.iter().zip(x)) {
+        *t = atan2_vcl(y, x);
+    }
+}
+
+/// [`atan2_vcl_all`] compiled for AVX. AVX's packed arithmetic rounds as SSE2's does (IEEE
+/// 754), and without the `fma` feature nothing is fused: the same bits.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn atan2_vcl_avx(y: &[[f64; OPW_LANES]; 6], x: &[[f64; OPW_LANES]; 6], t: &mut [[f64; OPW_LANES]; 6]) {
+    atan2_vcl_all(y, x, t)
+}
+
+/// Cephes' rational approximation `atan z = z + z³ P(z²) / Q(z²)` on |z| <= tan(pi/8)
+/// (Moshier's `atan.c`; the coefficients of Agner Fog's vector class library and of `wide`),
+/// lowest degree first.
+const ATAN_P: [f64; 5] = [
+    -64.85021904942025,
+    -122.88666844901361,
+    -75.00855792314705,
+    -16.157537187333652,
+    -0.8750608600031904,
+];
+const ATAN_Q: [f64; 5] = [
+    194.5506571482614,
+    485.3903996359137,
+    432.88106049129027,
+    165.02700983169885,
+    24.858464901423062,
+];
+/// pi/2 less its double `FRAC_PI_2`: the low part added back to the reduced angle's offset.
+const ATAN_MORE_BITS: f64 = 6.123233995736766e-17;
+
+/// The vector class library's atan2 (`wide`'s `f64x4::atan2` and `f64x2::atan2` as built for
+/// SSE2 without FMA) for one lane, operation for operation and so to the bit, for finite
+/// arguments (the lanes' arguments are finite, see `prepare_lanes`; `wide` treats two
+/// infinities apart). Reduction to the first octant, then to |z| <= tan(pi/8) by the offsets
+/// pi/4 (t in [0.66, 1 + sqrt 2]) or pi/2 (beyond), the rational [`ATAN_P`] / [`ATAN_Q`], the
+/// octant and the signs restored. Written with selects only, so that the lanes' loop packs.
+#[inline(always)]
+fn atan2_vcl(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, SQRT_2};
+    // All ones where true: the selects below are bit operations, no branches.
+    let mask = |c: bool| 0u64.wrapping_sub(c as u64);
+    let select = |m: u64, a: f64, b: f64| f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m));
+    let (x1, y1) = (x.abs(), y.abs());
+    let swap = mask(y1 > x1);
+    let (x2, y2) = (select(swap, y1, x1), select(swap, x1, y1));
+    let t = y2 / x2;
+    let not_big = mask(t <= SQRT_2 + 1.0);
+    let not_small = mask(t >= 0.66);
+    let offset = select(not_big, FRAC_PI_4, FRAC_PI_2);
+    let offset = select(not_small, offset, 0.0);
+    let low = select(not_big, ATAN_MORE_BITS * 0.5, ATAN_MORE_BITS);
+    let low = select(not_small, low, 0.0);
+    let a = select(not_big, t, 0.0);
+    let a = select(not_small, a - 1.0, a);
+    let b = select(not_big, 1.0, 0.0);
+    let b = select(not_small, b + t, b);
+    let z = a / b;
+    let zz = z * z;
+    let zz2 = zz * zz;
+    let zz4 = zz2 * zz2;
+    let (p, q) = (&ATAN_P, &ATAN_Q);
+    // `wide`'s polynomial_4 and polynomial_5n (Q monic), their order of operations.
+    let px = ((p[3] * zz + p[2]) * zz2 + (p[1] * zz + p[0])) + p[4] * zz4;
+    let qx = zz2 * (zz * q[3] + q[2]) + (zz4 * (q[4] + zz) + (zz * q[1] + q[0]));
+    let mut re = (px / qx) * (z * zz) + z;
+    re += offset + low;
+    re = select(swap, FRAC_PI_2 - re, re);
+    // Both arguments ±0: zero (signed below).
+    re = select(mask((x.to_bits() | y.to_bits()) & !SIGN_BIT == 0), 0.0, re);
+    re = select(mask(x.is_sign_negative()), PI - re, re);
+    // The sign of y.
+    f64::from_bits(re.to_bits() ^ (y.to_bits() & SIGN_BIT))
+}
+
+/// The sign bit of an f64.
+const SIGN_BIT: u64 = 1 << 63;
+
 /// Joint limit tolerance (rad): values this close outside a limit count as on it.
 pub const LIMIT_TOL: f64 = 1e-12;
 
 /// `q + 2πk` closest to `seed`.
 #[inline]
 pub fn nearest_turn(q: f64, seed: f64) -> f64 {
-    q + TWO_PI * round_turns((seed - q) / TWO_PI)
+    let d = seed - q;
+    // Within less than half a turn of the seed (a path's next node, nearly always) the turn
+    // count is zero with the sign of d / 2π, which is d's: `round_turns`' bits without the
+    // division.
+    if d.abs() < NO_TURN_BELOW_RAD {
+        return q + TWO_PI * 0.0f64.copysign(d);
+    }
+    q + TWO_PI * round_turns(d / TWO_PI)
 }
+
+/// Seed distances (rad) for which `(seed - q) / 2π` surely rounds to zero turns: below pi by
+/// far more than the division's rounding.
+const NO_TURN_BELOW_RAD: f64 = 3.0;
 
 /// `turns.round()`, without the call when `|turns| < 0.5` (a path's next sample, nearly always),
 /// where `round` gives zero with the sign of `turns`: the same bits either way. (`round` is a
@@ -766,7 +1091,8 @@ fn round_turns(turns: f64) -> f64 {
 pub fn nearest_turn_within(q: f64, seed: f64, lower: f64, upper: f64) -> Option<f64> {
     let k_min = ((lower - LIMIT_TOL - q) / TWO_PI).ceil();
     let k_max = ((upper + LIMIT_TOL - q) / TWO_PI).floor();
-    if k_min > k_max {
+    // Also None for a non-finite q (NaN bounds), where `clamp` would panic.
+    if k_min > k_max || k_min.is_nan() || k_max.is_nan() {
         return None;
     }
     let k = round_turns((seed - q) / TWO_PI).clamp(k_min, k_max);
@@ -878,6 +1204,99 @@ mod tests {
             assert_eq!(round_turns(v).to_bits(), v.round().to_bits(), "{v:e}");
         }
         assert!(round_turns(f64::NAN).is_nan());
+    }
+
+    /// `nearest_turn` skips the division below [`NO_TURN_BELOW_RAD`]: the bits of the formula
+    /// with it, at random values, at the threshold, near half and whole turns, signed zeros and
+    /// non-finite values.
+    #[test]
+    fn nearest_turn_is_the_division_formula_to_the_bit() {
+        use crate::sampling::seeded_rng;
+        use rand::Rng;
+        let reference = |q: f64, seed: f64| q + TWO_PI * (((seed - q) / TWO_PI).round());
+        let mut rng = seeded_rng(3);
+        let mut pairs: Vec<(f64, f64)> = (0..200_000)
+            .map(|_| (rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0)))
+            .collect();
+        for d in [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            3.0,
+            -3.0,
+            PI,
+            -PI,
+            TWO_PI,
+            0.5 * TWO_PI,
+            7.0,
+        ] {
+            for q in [0.0, -0.0, 1.0, -2.5, 1e-17] {
+                let d_next = f64::from_bits(d.to_bits() + 1);
+                pairs.extend([(q, q + d), (q, q - d), (q, q + d_next), (q, q - d_next)]);
+            }
+        }
+        pairs.extend([
+            (f64::NAN, 0.0),
+            (0.0, f64::NAN),
+            (f64::INFINITY, 1.0),
+            (1.0, f64::NEG_INFINITY),
+        ]);
+        for (q, seed) in pairs {
+            let (got, want) = (nearest_turn(q, seed), reference(q, seed));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "{q:e} {seed:e}"
+            );
+        }
+    }
+
+    /// The lanes' atan2 ([`atan2_lanes`], on AVX where the CPU has it, and the portable
+    /// [`atan2_vcl`]) has the bits of `wide`'s `f64x4::atan2` and `f64x2::atan2` ([`atan2_six`]'s)
+    /// at finite arguments of every magnitude and sign, signed zeros, and near ±pi.
+    #[test]
+    fn atan2_lanes_are_wides_atan2_to_the_bit() {
+        use crate::sampling::{seeded_rng, SmallRng};
+        use rand::Rng;
+        let mut rng = seeded_rng(5);
+        let mut pairs = Vec::new();
+        for _ in 0..240_000 {
+            let mag = |rng: &mut SmallRng| 10f64.powf(rng.random_range(-300.0..300.0));
+            let sign = |rng: &mut SmallRng| if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            pairs.push((sign(&mut rng) * mag(&mut rng), sign(&mut rng) * mag(&mut rng)));
+            // Ratios near the reduction's thresholds 0.66 and 1 + sqrt 2, and near ±pi.
+            let x = sign(&mut rng) * rng.random_range(0.1..10.0);
+            let ratio = [0.66, std::f64::consts::SQRT_2 + 1.0, 1.0, 1e-17][rng.random_range(0..4)];
+            pairs.push((x * ratio * (1.0 + rng.random_range(-1e-15..1e-15)), x));
+        }
+        for &v in &[0.0, -0.0, 1.0, -1.0, 5e-324, -2.5] {
+            for &w in &[0.0, -0.0, 1.0, -1.0, 3.0, -5e-324] {
+                pairs.push((v, w));
+            }
+        }
+        for chunk in pairs.chunks_exact(24) {
+            let y: [[f64; OPW_LANES]; 6] = std::array::from_fn(|a| std::array::from_fn(|l| chunk[4 * a + l].0));
+            let x: [[f64; OPW_LANES]; 6] = std::array::from_fn(|a| std::array::from_fn(|l| chunk[4 * a + l].1));
+            let got = atan2_lanes(y, x);
+            for a in 0..6 {
+                let yw = f64x4::new(y[a]);
+                let want_4 = yw.atan2(f64x4::new(x[a])).to_array();
+                let six = atan2_six(
+                    [y[a][0], y[a][1], y[a][2], y[a][3], y[a][0], y[a][1]],
+                    [x[a][0], x[a][1], x[a][2], x[a][3], x[a][0], x[a][1]],
+                );
+                for l in 0..OPW_LANES {
+                    let (g, v) = (got[a][l], atan2_vcl(y[a][l], x[a][l]));
+                    assert_eq!(g.to_bits(), six[l].to_bits(), "atan2({:e}, {:e})", y[a][l], x[a][l]);
+                    if g.abs() <= PI - HALF_TURN_BAND {
+                        assert_eq!(v.to_bits(), want_4[l].to_bits(), "atan2({:e}, {:e})", y[a][l], x[a][l]);
+                    }
+                }
+                // atan2_six's two-lane half: the same function.
+                assert_eq!(six[4].to_bits(), six[0].to_bits());
+                assert_eq!(six[5].to_bits(), six[1].to_bits());
+            }
+        }
     }
 
     /// Distance in units in the last place between two finite f64 (through zero across signs).
