@@ -505,6 +505,7 @@ impl DcLinkCycle {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ps_model::math::ulps;
 
     #[test]
     fn the_smoothed_sign_is_tanh_bit_for_bit() {
@@ -526,19 +527,6 @@ mod tests {
             assert_eq!(smoothed_sign(x).to_bits(), x.tanh().to_bits(), "x = {x:e}");
         }
         assert!(smoothed_sign(f64::NAN).is_nan());
-    }
-
-    /// Distance in units in the last place between two finite f64 (through zero across signs).
-    fn ulps(a: f64, b: f64) -> u64 {
-        let key = |v: f64| {
-            let bits = v.to_bits() as i64;
-            if bits < 0 {
-                i64::MIN - bits
-            } else {
-                bits
-            }
-        };
-        key(a).abs_diff(key(b))
     }
 
     /// [`smoothed_sign_lanes`] against libm's `tanh` in every lane, beside saturated and

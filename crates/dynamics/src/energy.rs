@@ -116,13 +116,30 @@ fn interior_differences(x: &[f64], y: &[f64], d: usize, d1: &mut [f64], d2: &mut
     for (((((ym, y0), yp), xs), d1_row), d2_row) in interior {
         let (hm, hp) = (xs[1] - xs[0], xs[2] - xs[1]);
         let h = hm + hp;
+        // Every joint of a row shares the two spacings: three divisions per row instead of four
+        // per value (a division costs several multiplications' latency and throughput). Each
+        // reciprocal adds one rounding: within [`DIFFERENCE_ROUNDING_BOUND`] of the quotients.
+        let (inv_hm, inv_hp, inv_h) = (1.0 / hm, 1.0 / hp, 1.0 / h);
+        let (weight_m, weight_p, two_inv_h) = (hp * inv_h, hm * inv_h, 2.0 * inv_h);
         for ((((a, b), c), v1), v2) in ym.iter().zip(y0).zip(yp).zip(d1_row.iter_mut()).zip(d2_row.iter_mut()) {
-            let (sm, sp) = ((b - a) / hm, (c - b) / hp);
-            *v1 = (sm * hp + sp * hm) / h;
-            *v2 = 2.0 * (sp - sm) / h;
+            let (sm, sp) = ((b - a) * inv_hm, (c - b) * inv_hp);
+            *v1 = sm * weight_m + sp * weight_p;
+            *v2 = (sp - sm) * two_inv_h;
         }
     }
 }
+
+/// How far [`central_differences`]' interior values may lie from the quotients they replace,
+/// `(sm hp + sp hm) / h` and `2 (sp - sm) / h` with `sm = (b - a) / hm`, `sp = (c - b) / hp` each
+/// a division, in `f64::EPSILON` times the larger slope `S = max(|sm|, |sp|)` (for the second
+/// derivative, times `2 / h` too). To first order in the unit roundoff `u = EPSILON / 2`: a slope
+/// by reciprocal carries 2u against the quotient's u; the first derivative then 6u (slopes 2u,
+/// weights 2u, product and sum) against 4u (slopes, products, sum, division), at most 5 EPSILON
+/// apart; the second derivative 10u (slopes 4u, difference 2u, reciprocal and product 2 x 2u)
+/// against 6u, at most 8 EPSILON apart. The test below asserts the bound on random and uniform
+/// grids.
+#[cfg(test)]
+const DIFFERENCE_ROUNDING_BOUND: f64 = 10.0;
 
 /// Per-sample results, overwritten at every [`EnergyWorkspace::push`].
 #[derive(Clone, Debug)]
@@ -615,6 +632,7 @@ pub fn trajectory_energy(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ps_model::math::ulps;
     use rand::{rngs::SmallRng, Rng, SeedableRng};
 
     #[test]
@@ -648,5 +666,56 @@ mod tests {
                 }
             }
         }
+    }
+    /// The interior rows by division, as before the per-row reciprocals: the reference.
+    fn interior_by_division(x: &[f64], y: &[f64], d: usize, k: usize, i: usize) -> (f64, f64, f64) {
+        let (a, b, c) = (y[(k - 1) * d + i], y[k * d + i], y[(k + 1) * d + i]);
+        let (hm, hp) = (x[k] - x[k - 1], x[k + 1] - x[k]);
+        let h = hm + hp;
+        let (sm, sp) = ((b - a) / hm, (c - b) / hp);
+        ((sm * hp + sp * hm) / h, 2.0 * (sp - sm) / h, sm.abs().max(sp.abs()))
+    }
+
+    #[test]
+    fn per_row_reciprocals_stay_within_the_bound_of_the_quotients() {
+        // Random and uniform (k * 4 ms, the scan's samples) grids, random values and a smooth
+        // joint motion (whose second differences cancel most).
+        let mut rng = SmallRng::seed_from_u64(14);
+        let n = 2_000;
+        let mut random_grid = vec![0.0];
+        for _ in 1..n {
+            random_grid.push(random_grid.last().unwrap() + rng.random_range(1e-4..5e-3));
+        }
+        let uniform_grid: Vec<f64> = (0..n).map(|k| k as f64 * 0.004).collect();
+        let mut worst = (0.0f64, 0.0f64);
+        let mut moved = 0;
+        for x in [&random_grid, &uniform_grid] {
+            for d in [SIX_JOINTS, 1, 7] {
+                let noise: Vec<f64> = (0..n * d).map(|_| rng.random_range(-3.0..3.0)).collect();
+                let smooth: Vec<f64> = (0..n * d)
+                    .map(|v| (x[v / d] * (1.0 + (v % d) as f64)).sin() * 2.5 + 0.1 * (v % d) as f64)
+                    .collect();
+                for y in [&noise, &smooth] {
+                    let (mut d1, mut d2) = (vec![0.0; n * d], vec![0.0; n * d]);
+                    central_differences(x, y, d, &mut d1, &mut d2);
+                    for k in 1..n - 1 {
+                        let h = x[k + 1] - x[k - 1];
+                        for i in 0..d {
+                            let (r1, r2, slope) = interior_by_division(x, y, d, k, i);
+                            let (e1, e2) = ((d1[k * d + i] - r1).abs(), (d2[k * d + i] - r2).abs());
+                            let (u1, u2) = (f64::EPSILON * slope, f64::EPSILON * slope * 2.0 / h);
+                            assert!(e1 <= DIFFERENCE_ROUNDING_BOUND * u1, "d1 row {k} col {i}: {e1:e}");
+                            assert!(e2 <= DIFFERENCE_ROUNDING_BOUND * u2, "d2 row {k} col {i}: {e2:e}");
+                            worst = (worst.0.max(e1 / u1), worst.1.max(e2 / u2));
+                            moved += usize::from(ulps(d1[k * d + i], r1) + ulps(d2[k * d + i], r2) > 0);
+                        }
+                    }
+                }
+            }
+        }
+        // The bound is not slack beyond reason, and the reciprocals do move bits (the reference is
+        // not the code under test).
+        assert!(worst.0 > 0.5 && worst.1 > 0.5, "worst {worst:?}");
+        assert!(moved > 0);
     }
 }

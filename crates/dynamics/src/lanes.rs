@@ -530,6 +530,7 @@ fn lanes<const VECTOR_SIN_COS: bool>(
 mod tests {
     use super::*;
     use crate::rnea::{rnea, JointFrame};
+    use ps_model::math::ulps;
     use ps_model::{load_urdf, Axis, Robot, Tool, UrdfOptions};
     use rand::{rngs::SmallRng, Rng, SeedableRng};
     use std::path::Path;
@@ -550,19 +551,6 @@ mod tests {
         robot.joints[5].kind = JointKind::Prismatic;
         robot.joints[5].axis = Axis::from_unit(Vector3::new(1.0, 2.0, 2.0) / 3.0);
         robot
-    }
-
-    /// Distance in units in the last place between two finite f64 (through zero across signs).
-    fn ulps(a: f64, b: f64) -> u64 {
-        let key = |v: f64| {
-            let bits = v.to_bits() as i64;
-            if bits < 0 {
-                i64::MIN - bits
-            } else {
-                bits
-            }
-        };
-        key(a).abs_diff(key(b))
     }
 
     /// The most a torque of [`rnea_lanes`] (the vectorised sines and cosines) differs from

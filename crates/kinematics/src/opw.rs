@@ -854,6 +854,7 @@ fn closest_point_between_lines(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ps_model::math::ulps;
 
     #[test]
     fn round_turns_is_round_to_the_bit() {
@@ -878,19 +879,6 @@ mod tests {
             assert_eq!(round_turns(v).to_bits(), v.round().to_bits(), "{v:e}");
         }
         assert!(round_turns(f64::NAN).is_nan());
-    }
-
-    /// Distance in units in the last place between two finite f64 (through zero across signs).
-    fn ulps(a: f64, b: f64) -> u64 {
-        let key = |v: f64| {
-            let bits = v.to_bits() as i64;
-            if bits < 0 {
-                i64::MIN - bits
-            } else {
-                bits
-            }
-        };
-        key(a).abs_diff(key(b))
     }
 
     /// The batched atan2 of the IK agrees with libm's scalar atan2 (msun, < 1 ulp) within

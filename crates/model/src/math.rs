@@ -146,6 +146,22 @@ pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
     a.cross_matrix()
 }
 
+/// Distance between two finite f64 in units in the last place: how many representable values
+/// lie from `a` to `b`, counted through zero across signs (`+0.0` and `-0.0` are 0 apart). The
+/// measure the tests of the vectorised and reordered computations bound their results by.
+pub fn ulps(a: f64, b: f64) -> u64 {
+    // The bit patterns ordered as the values are: negatives mirrored below zero.
+    let key = |v: f64| {
+        let bits = v.to_bits() as i64;
+        if bits < 0 {
+            i64::MIN - bits
+        } else {
+            bits
+        }
+    };
+    key(a).abs_diff(key(b))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,5 +223,19 @@ mod tests {
         assert!((a.rotation - b.rotation).norm() < 1e-14);
         let c = Pose::from_xyz_rpy([0.0; 3], [0.1, 0.2, 0.3 + 1e-7]);
         assert!((a.rotation_angle_to(&c) - 1e-7).abs() < 1e-13);
+    }
+
+    #[test]
+    fn ulps_counts_representable_values_across_zero() {
+        let one_up = f64::from_bits(1.0f64.to_bits() + 1);
+        assert_eq!(ulps(1.0, 1.0), 0);
+        assert_eq!(ulps(1.0, one_up), 1);
+        assert_eq!(ulps(one_up, 1.0), 1);
+        assert_eq!(ulps(0.0, -0.0), 0);
+        let tiny = f64::from_bits(1);
+        assert_eq!(ulps(-tiny, tiny), 2);
+        assert_eq!(ulps(-1.0, 1.0), 2 * 1.0f64.to_bits());
+        // Below 1.0 the spacing halves: 1 - 2^-53 is one step below 1.
+        assert_eq!(ulps(1.0 - f64::EPSILON / 2.0, 1.0), 1);
     }
 }
