@@ -13,7 +13,7 @@
 //! covers go to the caller's exact check, in order, so the first sample in contact and its contact
 //! are those of checking every sample.
 
-use crate::model::{CollisionData, CollisionModel, MARGIN_SLACK_M};
+use crate::model::{CollisionBody, CollisionData, CollisionModel, MARGIN_SLACK_M};
 use crate::obb::Obb;
 use crate::shape::{to_parry, PlacedShape};
 use ps_kinematics::{Chain, KinematicsError};
@@ -246,46 +246,73 @@ impl CollisionModel {
             }
             Item::Obstacle(o, i) => {
                 let (b, ob) = (&self.bodies[i], &self.obstacles[o]);
-                let cheap = box_distance_bound(
-                    &b.obb,
-                    &data.obb_world[i],
-                    &ob.obb,
-                    &ob.obb.box_in_body,
-                    want + threshold,
-                    need + threshold,
-                );
-                if cheap - threshold > need || !exact {
-                    cheap
-                } else {
-                    data.sweep.stats.exact_distances += 1;
-                    shapes_distance(&b.shapes, &data.body_in_base[b.frame], &ob.shapes, &Pose::IDENTITY).max(cheap)
-                }
+                let body = Side::body(b, &data.obb_world[i], &data.body_in_base);
+                let obstacle = Side {
+                    obb: &ob.obb,
+                    box_in_base: &ob.obb.box_in_body,
+                    shapes: &ob.shapes,
+                    shapes_frame_in_base: &Pose::IDENTITY,
+                };
+                boxes_then_shapes(&body, &obstacle, want, need, threshold, exact, &mut data.sweep.stats)
             }
             Item::Pair(i, j) => {
                 let (a, b) = (&self.bodies[i], &self.bodies[j]);
-                let cheap = box_distance_bound(
-                    &a.obb,
-                    &data.obb_world[i],
-                    &b.obb,
-                    &data.obb_world[j],
-                    want + threshold,
-                    need + threshold,
-                );
-                if cheap - threshold > need || !exact {
-                    cheap
-                } else {
-                    data.sweep.stats.exact_distances += 1;
-                    shapes_distance(
-                        &a.shapes,
-                        &data.body_in_base[a.frame],
-                        &b.shapes,
-                        &data.body_in_base[b.frame],
-                    )
-                    .max(cheap)
-                }
+                let first = Side::body(a, &data.obb_world[i], &data.body_in_base);
+                let second = Side::body(b, &data.obb_world[j], &data.body_in_base);
+                boxes_then_shapes(&first, &second, want, need, threshold, exact, &mut data.sweep.stats)
             }
         };
         bound - threshold
+    }
+}
+
+/// One side of a distance [`CollisionModel::item_slack`] bounds: its box (in the robot's base
+/// frame) and its shapes (in a frame given in the base frame).
+struct Side<'a> {
+    obb: &'a Obb,
+    box_in_base: &'a Pose,
+    shapes: &'a [PlacedShape],
+    shapes_frame_in_base: &'a Pose,
+}
+
+impl<'a> Side<'a> {
+    /// A robot body posed at `box_in_base`, its frames' poses in `body_in_base`.
+    fn body(body: &'a CollisionBody, box_in_base: &'a Pose, body_in_base: &'a [Pose]) -> Side<'a> {
+        Side {
+            obb: &body.obb,
+            box_in_base,
+            shapes: &body.shapes,
+            shapes_frame_in_base: &body_in_base[body.frame],
+        }
+    }
+}
+
+/// A lower bound (m) of the distance between two sides: [`box_distance_bound`] (to `want` plus
+/// `threshold`, its edge axes below `need` plus it), and only when `exact` and that bound less
+/// `threshold` stays at or below `need`, the shapes' exact distance (counted in `stats`), never
+/// below the boxes' bound.
+fn boxes_then_shapes(
+    a: &Side,
+    b: &Side,
+    want: f64,
+    need: f64,
+    threshold: f64,
+    exact: bool,
+    stats: &mut SweepStats,
+) -> f64 {
+    let cheap = box_distance_bound(
+        a.obb,
+        a.box_in_base,
+        b.obb,
+        b.box_in_base,
+        want + threshold,
+        need + threshold,
+    );
+    if cheap - threshold > need || !exact {
+        cheap
+    } else {
+        stats.exact_distances += 1;
+        shapes_distance(a.shapes, a.shapes_frame_in_base, b.shapes, b.shapes_frame_in_base).max(cheap)
     }
 }
 

@@ -1,51 +1,16 @@
 //! Collision checking on the bundled robot and tool.
 
+mod common;
+
+use common::*;
 use ps_collision::*;
 use ps_kinematics::{Chain, Config, OpwSolver};
-use ps_model::{load_urdf, Pose, Robot, ShapeToml, Tool, UrdfOptions};
+use ps_model::{load_urdf, Pose, Robot, Tool, UrdfOptions};
 use rand::{rngs::SmallRng, Rng, SeedableRng};
-use std::path::{Path, PathBuf};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn robot() -> Robot {
-    load_urdf(
-        &repo().join("robots/irb1600/irb1600_10_12.urdf"),
-        &UrdfOptions::default(),
-    )
-    .unwrap()
-}
-
-fn model(robot: &Robot, cell: &Cell) -> CollisionModel {
-    let urdf = repo().join("robots/irb1600/irb1600_10_12.urdf");
-    let acm = load_allowed_pairs(&allowed_pairs_path(&urdf), robot, 0.005).unwrap();
-    CollisionModel::new(robot, Some(&Tool::bundled_default()), cell, &acm, 0.005).unwrap()
-}
 
 fn contact(robot: &Robot, m: &CollisionModel, q: &[f64]) -> Option<String> {
     let mut d = m.new_data();
     m.check(&Chain::new(robot), q, &mut d).unwrap().map(|c| m.describe(&c))
-}
-
-/// A table-top box in the arm's reach (base frame), its top 0.96..1.0 m high.
-fn table() -> ps_collision::cell::CellObstacle {
-    let shape = ShapeToml {
-        name: Some("table".into()),
-        shape: "box".into(),
-        size_m: Some([0.5, 0.6, 0.04]),
-        radius_m: None,
-        length_m: None,
-        mesh: None,
-        scale: None,
-        xyz_m: [0.7, 0.0, 0.98],
-        rpy_deg: [0.0; 3],
-    };
-    ps_collision::cell::CellObstacle {
-        name: "table".into(),
-        spec: shape.to_spec(Path::new("cell.toml"), "obstacle[0]").unwrap(),
-    }
 }
 
 #[test]
@@ -220,9 +185,9 @@ fn mesh_and_primitive_links_both_collide() {
 #[test]
 fn allowed_pair_file_matches_a_fresh_sampling() {
     let r = robot();
-    let urdf = repo().join("robots/irb1600/irb1600_10_12.urdf");
-    let stored = load_allowed_pairs(&allowed_pairs_path(&urdf), &r, 0.005).unwrap();
-    let fresh = sample_allowed_pairs(&r, 0.005, 20_000).unwrap();
+    let urdf = bundled_urdf();
+    let stored = load_allowed_pairs(&allowed_pairs_path(&urdf), &r, CLEARANCE_M).unwrap();
+    let fresh = sample_allowed_pairs(&r, CLEARANCE_M, 20_000).unwrap();
     assert_eq!(
         stored,
         fresh,

@@ -2,15 +2,13 @@
 //! every collision check and in the allowed-pair sampling: their collision bodies' poses against
 //! hand chain products of the URDF numbers, on a small fixture and on ROS-Industrial's IRB 6640.
 
+mod common;
+
+use common::*;
 use ps_collision::*;
 use ps_kinematics::Chain;
 use ps_model::math::axis_angle_matrix;
 use ps_model::{load_urdf, BranchParent, Pose, Robot, UrdfOptions};
-use std::path::PathBuf;
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 fn mimic_branch() -> Robot {
     load_urdf(
@@ -162,11 +160,7 @@ fn the_check_and_the_pair_sampling_see_the_moved_branch() {
 /// A robot without side branches: the frames of its bodies are the FK body frames.
 #[test]
 fn a_chain_without_side_branches_poses_its_bodies_as_fk() {
-    let r = load_urdf(
-        &repo().join("robots/irb1600/irb1600_10_12.urdf"),
-        &UrdfOptions::default(),
-    )
-    .unwrap();
+    let r = robot();
     assert!(r.side_branches.is_empty());
     let m = CollisionModel::new(&r, None, &Cell::empty(), &[], 0.0).unwrap();
     assert!(m.sweepable());

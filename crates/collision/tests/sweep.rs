@@ -5,47 +5,13 @@
 //! grazes it at exactly one sample by 1e-7 m (or misses it by 1e-7 m), sudden jumps between
 //! samples, a robot standing still, and paths of zero, one and two samples.
 
+mod common;
+
+use common::*;
 use ps_collision::*;
 use ps_kinematics::Chain;
-use ps_model::{load_urdf, Robot, ShapeToml, Tool, UrdfOptions};
+use ps_model::Robot;
 use rand::{rngs::SmallRng, Rng, SeedableRng};
-use std::path::{Path, PathBuf};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn robot() -> Robot {
-    load_urdf(
-        &repo().join("robots/irb1600/irb1600_10_12.urdf"),
-        &UrdfOptions::default(),
-    )
-    .unwrap()
-}
-
-fn model(robot: &Robot, cell: &Cell) -> CollisionModel {
-    let urdf = repo().join("robots/irb1600/irb1600_10_12.urdf");
-    let acm = load_allowed_pairs(&allowed_pairs_path(&urdf), robot, 0.005).unwrap();
-    CollisionModel::new(robot, Some(&Tool::bundled_default()), cell, &acm, 0.005).unwrap()
-}
-
-fn table() -> ps_collision::cell::CellObstacle {
-    let shape = ShapeToml {
-        name: Some("table".into()),
-        shape: "box".into(),
-        size_m: Some([0.5, 0.6, 0.04]),
-        radius_m: None,
-        length_m: None,
-        mesh: None,
-        scale: None,
-        xyz_m: [0.7, 0.0, 0.98],
-        rpy_deg: [0.0; 3],
-    };
-    ps_collision::cell::CellObstacle {
-        name: "table".into(),
-        spec: shape.to_spec(Path::new("cell.toml"), "obstacle[0]").unwrap(),
-    }
-}
 
 /// The first sample in contact and its contact, checking every sample; and the number checked.
 fn every_sample(m: &CollisionModel, chain: &Chain, qs: &[Vec<f64>], d: &mut CollisionData) -> Option<(usize, Contact)> {

@@ -451,6 +451,8 @@ impl EnergyWorkspace {
         let integrate = self.count > 0;
         // The sum of every value this sample checks: finite exactly when all of them are (a NaN or
         // an infinity makes it NaN or infinite), so the per-quantity search runs only on failure.
+        // Summed per axis in a tree and then over the axes: one long chain of additions (each
+        // waiting for the last) cost more than the rest of this loop.
         let mut probe = o.p_total + o.energy + t;
         let (tau, tau_motor, p_axis) = (&o.tau[..n], &o.tau_motor[..n], &o.p_axis[..n]);
         let (energy_axis, tau_sq_int, tm_sq_int) = (
@@ -475,7 +477,7 @@ impl EnergyWorkspace {
             prev_tau_sq[i] = tau_sq;
             prev_tm_sq[i] = tm_sq;
             peak_tm[i] = peak_tm[i].max(tau_motor[i].abs());
-            probe += tau[i] + tau_motor[i] + p_axis[i] + energy_axis[i] + tau_sq_int[i] + tm_sq_int[i];
+            probe += ((tau[i] + tau_motor[i]) + (p_axis[i] + energy_axis[i])) + (tau_sq_int[i] + tm_sq_int[i]);
         }
         self.prev_t = t;
         self.prev_p_total = o.p_total;
