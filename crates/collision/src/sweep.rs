@@ -42,8 +42,8 @@ pub struct SweepData {
     items: Vec<Item>,
     /// Per item, one lever arm (m per rad or m per m) per joint of its relative motion.
     levers: Vec<f64>,
-    /// Per joint, per sample (joint-major): the travel from sample 0 (the sum of the absolute
-    /// steps).
+    /// Per sample, per joint (sample-major, `travel[k * dof + j]`): the travel from sample 0 (the
+    /// sum of the absolute steps).
     travel: Vec<f64>,
     /// Per item: every sample from the current one up to this (exclusive) is proven clear.
     clear_until: Vec<usize>,
@@ -122,12 +122,14 @@ impl CollisionModel {
         s.clear_until.resize(s.items.len(), 0);
         s.travel.clear();
         s.travel.resize(samples * dof, 0.0);
-        // Joint-major: each joint's travel is one running sum.
+        // Sample-major: a margin between two samples reads two rows of `dof` values (two cache
+        // lines, not a line per joint); each row is the one before plus the steps.
         let rows = q_samples.chunks_exact(dof);
         for (k, (q, before)) in rows.clone().skip(1).zip(rows).enumerate() {
-            for (m, (a, b)) in q.iter().zip(before).enumerate() {
-                let i = m * samples + k + 1;
-                s.travel[i] = s.travel[i - 1] + (a - b).abs();
+            let (done, rest) = s.travel.split_at_mut((k + 1) * dof);
+            let travel_before = &done[k * dof..];
+            for (((t, t_before), a), b) in rest[..dof].iter_mut().zip(travel_before).zip(q).zip(before) {
+                *t = t_before + (a - b).abs();
             }
         }
         Ok(())
@@ -322,12 +324,16 @@ impl SweepData {
     /// path) is far inside [`MARGIN_SLACK_M`].
     #[inline]
     fn travel_margin(&self, p: usize, from: usize, to: usize) -> f64 {
-        let (d, n) = (self.dof, self.samples);
+        let d = self.dof;
         let lever = &self.levers[p * d..(p + 1) * d];
+        let (at_from, at_to) = (
+            &self.travel[from * d..(from + 1) * d],
+            &self.travel[to * d..(to + 1) * d],
+        );
         lever
             .iter()
-            .zip(self.travel.chunks_exact(n))
-            .map(|(l, column)| l * (column[to] - column[from]))
+            .zip(at_to.iter().zip(at_from))
+            .map(|(l, (t_to, t_from))| l * (t_to - t_from))
             .sum()
     }
 

@@ -159,6 +159,64 @@ const SMOOTHED_SIGN_MAX_ULPS_ABOVE: u64 = 4;
 #[cfg(test)]
 const WIDE_TANH_IDENTITY_BELOW: f64 = 5e-8;
 
+/// [`PowerModel::axis_power_lanes`]' loop over the axes (one drive per joint, lengths checked),
+/// compiled for AVX: the lanes' arithmetic in 256-bit registers, each operation rounding as SSE2's
+/// does and nothing fused (no `fma` feature), so the portable loop's bits.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn axes_power_lanes_avx(
+    axes: &[AxisParams],
+    smoothing_rad_s: f64,
+    tau: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau_motor: &mut [LaneValues],
+    p_axis: &mut [LaneValues],
+) {
+    axes_power_lanes(axes, smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis)
+}
+
+/// The loop of [`PowerModel::axis_power_lanes`] for the compilation target's baseline
+/// instructions, inlined into [`axes_power_lanes_avx`] as well.
+#[inline(always)]
+fn axes_power_lanes(
+    axes: &[AxisParams],
+    smoothing_rad_s: f64,
+    tau: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau_motor: &mut [LaneValues],
+    p_axis: &mut [LaneValues],
+) {
+    let inv_s = 1.0 / smoothing_rad_s;
+    for (i, a) in axes.iter().enumerate() {
+        let (tau_i, qd_i, qdd_i) = (&tau[i], &qd[i], &qdd[i]);
+        let w: LaneValues = std::array::from_fn(|l| a.ratio * qd_i[l]);
+        let sgn_w = smoothed_sign_lanes(&std::array::from_fn(|l| w[l] * inv_s));
+        // `friction_torque`'s level, its match taken once per axis rather than per lane.
+        let level: LaneValues = match a.stribeck {
+            None => [a.coulomb; LANES],
+            Some((excess, inv_speed)) => std::array::from_fn(|l| {
+                let x = w[l] * inv_speed;
+                a.coulomb + excess * (-x * x).exp()
+            }),
+        };
+        let tm: LaneValues = std::array::from_fn(|l| {
+            let drive = 0.5 * (1.0 + tau_i[l].signum() * sgn_w[l]);
+            let load = tau_i[l] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
+            load + a.rotor_inertia_ratio * qdd_i[l] + (level[l] * sgn_w[l] + a.viscous * w[l])
+        });
+        tau_motor[i] = tm;
+        p_axis[i] = std::array::from_fn(|l| {
+            let current = tm[l] / a.kt;
+            tm[l] * w[l] + a.three_phase_resistance * current * current + a.drive_loss
+        });
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct AxisParams {
     ratio: f64,
@@ -367,30 +425,13 @@ impl PowerModel {
         {
             return false;
         }
-        let inv_s = 1.0 / self.smoothing_rad_s;
-        for (i, a) in axes.iter().enumerate() {
-            let (tau_i, qd_i, qdd_i) = (&tau[i], &qd[i], &qdd[i]);
-            let w: LaneValues = std::array::from_fn(|l| a.ratio * qd_i[l]);
-            let sgn_w = smoothed_sign_lanes(&std::array::from_fn(|l| w[l] * inv_s));
-            // `friction_torque`'s level, its match taken once per axis rather than per lane.
-            let level: LaneValues = match a.stribeck {
-                None => [a.coulomb; LANES],
-                Some((excess, inv_speed)) => std::array::from_fn(|l| {
-                    let x = w[l] * inv_speed;
-                    a.coulomb + excess * (-x * x).exp()
-                }),
-            };
-            let tm: LaneValues = std::array::from_fn(|l| {
-                let drive = 0.5 * (1.0 + tau_i[l].signum() * sgn_w[l]);
-                let load = tau_i[l] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
-                load + a.rotor_inertia_ratio * qdd_i[l] + (level[l] * sgn_w[l] + a.viscous * w[l])
-            });
-            tau_motor[i] = tm;
-            p_axis[i] = std::array::from_fn(|l| {
-                let current = tm[l] / a.kt;
-                tm[l] * w[l] + a.three_phase_resistance * current * current + a.drive_loss
-            });
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, just checked.
+            unsafe { axes_power_lanes_avx(axes, self.smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis) };
+            return true;
         }
+        axes_power_lanes(axes, self.smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis);
         true
     }
 
@@ -581,5 +622,52 @@ mod tests {
         x[3] = f64::NAN;
         let got = smoothed_sign_lanes(&x);
         assert!(got[3].is_nan() && got[4] == smoothed_sign_lanes(&[0.3; LANES])[4]);
+    }
+    /// `axis_power_lanes` (the AVX loop where the CPU has it) gives the baseline loop's bits, at
+    /// random lane states of the bundled robot's drives, saturated and unsaturated friction signs,
+    /// and with Stribeck friction.
+    #[test]
+    fn the_avx_drive_loop_gives_the_portable_bits() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let robot = ps_model::load_urdf(
+            &root.join("robots/irb1600/irb1600_10_12.urdf"),
+            &ps_model::UrdfOptions::default(),
+        )
+        .unwrap();
+        let mut drives = Drives::load(&root.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
+        let plain = PowerModel::new(Some(&drives), Regen::Full);
+        drives.axis[1].static_friction_nm = Some(drives.axis[1].coulomb_friction_nm * 1.5);
+        drives.axis[1].stribeck_speed_rad_s = Some(2.0);
+        let stribeck = PowerModel::new(Some(&drives), Regen::Full);
+        let mut rng = SmallRng::seed_from_u64(31);
+        let n = robot.joints.len();
+        for round in 0..2_000 {
+            let power = if round % 2 == 0 { &plain } else { &stribeck };
+            // Half the rounds slow (friction signs below saturation), half fast.
+            let speed = if round % 4 < 2 { 0.01 } else { 3.0 };
+            let mut lanes = |scale: f64| -> Vec<LaneValues> {
+                (0..n)
+                    .map(|_| std::array::from_fn(|_| rng.random_range(-scale..scale)))
+                    .collect()
+            };
+            let (tau, qd, qdd) = (lanes(500.0), lanes(speed), lanes(20.0));
+            let (mut tm, mut p) = (vec![[0.0; LANES]; n], vec![[0.0; LANES]; n]);
+            assert!(power.axis_power_lanes(&tau, &qd, &qdd, &mut tm, &mut p));
+            let (mut tm_portable, mut p_portable) = (vec![[0.0; LANES]; n], vec![[0.0; LANES]; n]);
+            let axes = power.axes.as_deref().unwrap();
+            axes_power_lanes(
+                axes,
+                power.smoothing_rad_s,
+                &tau,
+                &qd,
+                &qdd,
+                &mut tm_portable,
+                &mut p_portable,
+            );
+            let bits = |v: &[LaneValues]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u64>>();
+            assert_eq!(bits(&tm), bits(&tm_portable), "round {round}");
+            assert_eq!(bits(&p), bits(&p_portable), "round {round}");
+        }
     }
 }
