@@ -330,11 +330,16 @@ impl SweepData {
             &self.travel[from * d..(from + 1) * d],
             &self.travel[to * d..(to + 1) * d],
         );
-        lever
-            .iter()
-            .zip(at_to.iter().zip(at_from))
-            .map(|(l, (t_to, t_from))| l * (t_to - t_from))
-            .sum()
+        // Six joints (every bundled robot): the row length known, the sum unrolled; the same
+        // operations in the same order as the general loop.
+        if let (Ok(lever), Ok(at_from), Ok(at_to)) = (
+            <&[f64; SIX_JOINTS]>::try_from(lever),
+            <&[f64; SIX_JOINTS]>::try_from(at_from),
+            <&[f64; SIX_JOINTS]>::try_from(at_to),
+        ) {
+            return lever_sum(lever, at_from, at_to);
+        }
+        lever_sum(lever, at_from, at_to)
     }
 
     /// One past the last sample from `anchor` on whose margin from it stays below `slack`
@@ -361,14 +366,25 @@ impl SweepData {
         }
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
-            if self.travel_margin(p, anchor, mid) < slack {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
+            // A select rather than a branch: the bisection's outcomes are unpredictable.
+            let clear = self.travel_margin(p, anchor, mid) < slack;
+            (lo, hi) = if clear { (mid, hi) } else { (lo, mid) };
         }
         lo + 1
     }
+}
+
+/// The row length [`SweepData::travel_margin`] specialises for.
+const SIX_JOINTS: usize = 6;
+
+/// `Σ_j lever_j · (to_j - from_j)`, in joint order.
+#[inline(always)]
+fn lever_sum(lever: &[f64], from: &[f64], to: &[f64]) -> f64 {
+    lever
+        .iter()
+        .zip(to.iter().zip(from))
+        .map(|(l, (t_to, t_from))| l * (t_to - t_from))
+        .sum()
 }
 
 /// A lower bound (m) of the distance between two boxes (box frames `a_world`, `b_world`): their
