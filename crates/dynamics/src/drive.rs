@@ -161,13 +161,31 @@ const WIDE_TANH_IDENTITY_BELOW: f64 = 5e-8;
 
 /// [`PowerModel::axis_power_lanes`]' loop over the axes (one drive per joint, lengths checked),
 /// compiled for AVX: the lanes' arithmetic in 256-bit registers, each operation rounding as SSE2's
-/// does and nothing fused (no `fma` feature), so the portable loop's bits.
+/// does and nothing fused (no `fma` feature), so the portable loop's bits (as for AVX-512F).
 ///
 /// # Safety
 /// The CPU must support AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn axes_power_lanes_avx(
+    axes: &[AxisParams],
+    smoothing_rad_s: f64,
+    tau: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau_motor: &mut [LaneValues],
+    p_axis: &mut [LaneValues],
+) {
+    axes_power_lanes(axes, smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis)
+}
+
+/// [`axes_power_lanes_avx`] for AVX-512F: a lane array is one 512-bit register.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn axes_power_lanes_avx512(
     axes: &[AxisParams],
     smoothing_rad_s: f64,
     tau: &[LaneValues],
@@ -426,6 +444,12 @@ impl PowerModel {
             return false;
         }
         #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, just checked.
+            unsafe { axes_power_lanes_avx512(axes, self.smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis) };
+            return true;
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx") {
             // SAFETY: the CPU has AVX, just checked.
             unsafe { axes_power_lanes_avx(axes, self.smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis) };
@@ -623,7 +647,8 @@ mod tests {
         let got = smoothed_sign_lanes(&x);
         assert!(got[3].is_nan() && got[4] == smoothed_sign_lanes(&[0.3; LANES])[4]);
     }
-    /// `axis_power_lanes` (the AVX loop where the CPU has it) gives the baseline loop's bits, at
+    /// `axis_power_lanes` (the AVX-512 or AVX loop where the CPU has it) and the AVX loop give the
+    /// baseline loop's bits, at
     /// random lane states of the bundled robot's drives, saturated and unsaturated friction signs,
     /// and with Stribeck friction.
     #[test]
@@ -668,6 +693,14 @@ mod tests {
             let bits = |v: &[LaneValues]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u64>>();
             assert_eq!(bits(&tm), bits(&tm_portable), "round {round}");
             assert_eq!(bits(&p), bits(&p_portable), "round {round}");
+            // The AVX loop too where the dispatch took AVX-512.
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx") {
+                // SAFETY: the CPU has AVX, just checked.
+                unsafe { axes_power_lanes_avx(axes, power.smoothing_rad_s, &tau, &qd, &qdd, &mut tm, &mut p) };
+                assert_eq!(bits(&tm), bits(&tm_portable), "AVX, round {round}");
+                assert_eq!(bits(&p), bits(&p_portable), "AVX, round {round}");
+            }
         }
     }
 }

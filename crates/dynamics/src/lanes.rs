@@ -18,9 +18,10 @@ use nalgebra::{Matrix3, Vector3};
 use ps_model::{JointKind, Pose};
 use std::ops::{Add, Mul, Sub};
 
-/// Samples evaluated together: a lane quantity is two AVX registers (four SSE2 ones). Measured
-/// (callgrind, the 100 mm scan): eight lanes take 2.6 % fewer instructions of the whole scan than
-/// four, the per-joint bookkeeping and the libm calls' set-up spread over more samples.
+/// Samples evaluated together: a lane quantity is one AVX-512 register, two AVX or four SSE2
+/// ones. Measured (callgrind, the 100 mm scan): eight lanes take 2.6 % fewer instructions of the
+/// whole scan than four, the per-joint bookkeeping and the libm calls' set-up spread over more
+/// samples.
 pub const LANES: usize = 8;
 
 /// One value per lane.
@@ -382,6 +383,12 @@ pub fn rnea_lanes(
         ],
     )?;
     #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, just checked.
+        unsafe { lanes_avx512(model, data, q, qd, qdd, tau) };
+        return Ok(());
+    }
+    #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX, just checked.
         unsafe { lanes_avx(model, data, q, qd, qdd, tau) };
@@ -400,6 +407,26 @@ pub fn rnea_lanes(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn lanes_avx(
+    model: &DynamicsModel,
+    data: &mut LaneData,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) {
+    lanes::<true>(model, data, q, qd, qdd, tau)
+}
+
+/// [`lanes`] compiled for AVX-512F: a lane array is one 512-bit register and each lane operation
+/// one instruction; rounding as [`lanes_avx`]'s (IEEE 754, nothing fused), so the same bits.
+/// Measured (perf, the 50 mm scan at one thread, the machine shared, two runs each): 8.5-8.9 % of
+/// the run's time under AVX, 6.6-6.9 % under AVX-512.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn lanes_avx512(
     model: &DynamicsModel,
     data: &mut LaneData,
     q: &[LaneValues],
@@ -595,6 +622,14 @@ mod tests {
                 lane_bits(&tau_portable),
                 "at q {q:?} qd {qd:?} qdd {qdd:?}"
             );
+            // The AVX code too where the dispatch took AVX-512.
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx") {
+                let mut tau_avx = vec![[0.0; LANES]; n];
+                // SAFETY: the CPU has AVX, just checked.
+                unsafe { lanes_avx(model, &mut lanes, q, qd, qdd, &mut tau_avx) };
+                assert_eq!(lane_bits(&tau_avx), lane_bits(&tau_portable), "AVX at q {q:?}");
+            }
             let mut tau_libm = vec![[0.0; LANES]; n];
             super::lanes::<false>(model, &mut lanes, q, qd, qdd, &mut tau_libm);
             for l in 0..LANES {
