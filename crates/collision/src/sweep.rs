@@ -13,7 +13,7 @@
 //! covers go to the caller's exact check, in order, so the first sample in contact and its contact
 //! are those of checking every sample.
 
-use crate::model::{CollisionData, CollisionModel, MARGIN_SLACK_M};
+use crate::model::{CollisionBody, CollisionData, CollisionModel, MARGIN_SLACK_M};
 use crate::obb::Obb;
 use crate::shape::{to_parry, PlacedShape};
 use ps_kinematics::{Chain, KinematicsError};
@@ -42,8 +42,8 @@ pub struct SweepData {
     items: Vec<Item>,
     /// Per item, one lever arm (m per rad or m per m) per joint of its relative motion.
     levers: Vec<f64>,
-    /// Per joint, per sample (joint-major): the travel from sample 0 (the sum of the absolute
-    /// steps).
+    /// Per sample, per joint (sample-major, `travel[k * dof + j]`): the travel from sample 0 (the
+    /// sum of the absolute steps).
     travel: Vec<f64>,
     /// Per item: every sample from the current one up to this (exclusive) is proven clear.
     clear_until: Vec<usize>,
@@ -122,12 +122,14 @@ impl CollisionModel {
         s.clear_until.resize(s.items.len(), 0);
         s.travel.clear();
         s.travel.resize(samples * dof, 0.0);
-        // Joint-major: each joint's travel is one running sum.
+        // Sample-major: a margin between two samples reads two rows of `dof` values (two cache
+        // lines, not a line per joint); each row is the one before plus the steps.
         let rows = q_samples.chunks_exact(dof);
         for (k, (q, before)) in rows.clone().skip(1).zip(rows).enumerate() {
-            for (m, (a, b)) in q.iter().zip(before).enumerate() {
-                let i = m * samples + k + 1;
-                s.travel[i] = s.travel[i - 1] + (a - b).abs();
+            let (done, rest) = s.travel.split_at_mut((k + 1) * dof);
+            let travel_before = &done[k * dof..];
+            for (((t, t_before), a), b) in rest[..dof].iter_mut().zip(travel_before).zip(q).zip(before) {
+                *t = t_before + (a - b).abs();
             }
         }
         Ok(())
@@ -246,46 +248,73 @@ impl CollisionModel {
             }
             Item::Obstacle(o, i) => {
                 let (b, ob) = (&self.bodies[i], &self.obstacles[o]);
-                let cheap = box_distance_bound(
-                    &b.obb,
-                    &data.obb_world[i],
-                    &ob.obb,
-                    &ob.obb.box_in_body,
-                    want + threshold,
-                    need + threshold,
-                );
-                if cheap - threshold > need || !exact {
-                    cheap
-                } else {
-                    data.sweep.stats.exact_distances += 1;
-                    shapes_distance(&b.shapes, &data.body_in_base[b.frame], &ob.shapes, &Pose::IDENTITY).max(cheap)
-                }
+                let body = Side::body(b, &data.obb_world[i], &data.body_in_base);
+                let obstacle = Side {
+                    obb: &ob.obb,
+                    box_in_base: &ob.obb.box_in_body,
+                    shapes: &ob.shapes,
+                    shapes_frame_in_base: &Pose::IDENTITY,
+                };
+                boxes_then_shapes(&body, &obstacle, want, need, threshold, exact, &mut data.sweep.stats)
             }
             Item::Pair(i, j) => {
                 let (a, b) = (&self.bodies[i], &self.bodies[j]);
-                let cheap = box_distance_bound(
-                    &a.obb,
-                    &data.obb_world[i],
-                    &b.obb,
-                    &data.obb_world[j],
-                    want + threshold,
-                    need + threshold,
-                );
-                if cheap - threshold > need || !exact {
-                    cheap
-                } else {
-                    data.sweep.stats.exact_distances += 1;
-                    shapes_distance(
-                        &a.shapes,
-                        &data.body_in_base[a.frame],
-                        &b.shapes,
-                        &data.body_in_base[b.frame],
-                    )
-                    .max(cheap)
-                }
+                let first = Side::body(a, &data.obb_world[i], &data.body_in_base);
+                let second = Side::body(b, &data.obb_world[j], &data.body_in_base);
+                boxes_then_shapes(&first, &second, want, need, threshold, exact, &mut data.sweep.stats)
             }
         };
         bound - threshold
+    }
+}
+
+/// One side of a distance [`CollisionModel::item_slack`] bounds: its box (in the robot's base
+/// frame) and its shapes (in a frame given in the base frame).
+struct Side<'a> {
+    obb: &'a Obb,
+    box_in_base: &'a Pose,
+    shapes: &'a [PlacedShape],
+    shapes_frame_in_base: &'a Pose,
+}
+
+impl<'a> Side<'a> {
+    /// A robot body posed at `box_in_base`, its frames' poses in `body_in_base`.
+    fn body(body: &'a CollisionBody, box_in_base: &'a Pose, body_in_base: &'a [Pose]) -> Side<'a> {
+        Side {
+            obb: &body.obb,
+            box_in_base,
+            shapes: &body.shapes,
+            shapes_frame_in_base: &body_in_base[body.frame],
+        }
+    }
+}
+
+/// A lower bound (m) of the distance between two sides: [`box_distance_bound`] (to `want` plus
+/// `threshold`, its edge axes below `need` plus it), and only when `exact` and that bound less
+/// `threshold` stays at or below `need`, the shapes' exact distance (counted in `stats`), never
+/// below the boxes' bound.
+fn boxes_then_shapes(
+    a: &Side,
+    b: &Side,
+    want: f64,
+    need: f64,
+    threshold: f64,
+    exact: bool,
+    stats: &mut SweepStats,
+) -> f64 {
+    let cheap = box_distance_bound(
+        a.obb,
+        a.box_in_base,
+        b.obb,
+        b.box_in_base,
+        want + threshold,
+        need + threshold,
+    );
+    if cheap - threshold > need || !exact {
+        cheap
+    } else {
+        stats.exact_distances += 1;
+        shapes_distance(a.shapes, a.shapes_frame_in_base, b.shapes, b.shapes_frame_in_base).max(cheap)
     }
 }
 
@@ -295,13 +324,22 @@ impl SweepData {
     /// path) is far inside [`MARGIN_SLACK_M`].
     #[inline]
     fn travel_margin(&self, p: usize, from: usize, to: usize) -> f64 {
-        let (d, n) = (self.dof, self.samples);
+        let d = self.dof;
         let lever = &self.levers[p * d..(p + 1) * d];
-        lever
-            .iter()
-            .zip(self.travel.chunks_exact(n))
-            .map(|(l, column)| l * (column[to] - column[from]))
-            .sum()
+        let (at_from, at_to) = (
+            &self.travel[from * d..(from + 1) * d],
+            &self.travel[to * d..(to + 1) * d],
+        );
+        // Six joints (every bundled robot): the row length known, the sum unrolled; the same
+        // operations in the same order as the general loop.
+        if let (Ok(lever), Ok(at_from), Ok(at_to)) = (
+            <&[f64; SIX_JOINTS]>::try_from(lever),
+            <&[f64; SIX_JOINTS]>::try_from(at_from),
+            <&[f64; SIX_JOINTS]>::try_from(at_to),
+        ) {
+            return lever_sum(lever, at_from, at_to);
+        }
+        lever_sum(lever, at_from, at_to)
     }
 
     /// One past the last sample from `anchor` on whose margin from it stays below `slack`
@@ -328,14 +366,25 @@ impl SweepData {
         }
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
-            if self.travel_margin(p, anchor, mid) < slack {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
+            // A select rather than a branch: the bisection's outcomes are unpredictable.
+            let clear = self.travel_margin(p, anchor, mid) < slack;
+            (lo, hi) = if clear { (mid, hi) } else { (lo, mid) };
         }
         lo + 1
     }
+}
+
+/// The row length [`SweepData::travel_margin`] specialises for.
+const SIX_JOINTS: usize = 6;
+
+/// `Σ_j lever_j · (to_j - from_j)`, in joint order.
+#[inline(always)]
+fn lever_sum(lever: &[f64], from: &[f64], to: &[f64]) -> f64 {
+    lever
+        .iter()
+        .zip(to.iter().zip(from))
+        .map(|(l, (t_to, t_from))| l * (t_to - t_from))
+        .sum()
 }
 
 /// A lower bound (m) of the distance between two boxes (box frames `a_world`, `b_world`): their
