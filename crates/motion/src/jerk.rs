@@ -137,8 +137,39 @@ const MAX_SWEEP_BISECTIONS: usize = 52;
 /// step `step` the jerk bound allows at the node: a tolerance relative to the step, not to the
 /// acceleration, so that a ramp of many small steps does not lose a fraction of its
 /// acceleration at each node (which would grow with the node count).
+///
+/// `⌈log2(width / step)⌉` comes from the ratio's exponent bits where that is libm's answer
+/// too (libm's `log2` was 1 % of the scan's CPU time); ratios within [`LOG2_GUARD_ULPS`] of a
+/// power of two, and ratios that are not normal numbers above 1, take the libm code
+/// ([`sweep_bisections_libm`]), so the count is the same in every case (tested).
 #[inline]
 fn sweep_bisections(width: f64, step: f64) -> usize {
+    let ratio = width / step;
+    if ratio > 1.0 && ratio.is_normal() {
+        let bits = ratio.to_bits();
+        let mantissa = bits & MANTISSA_MASK;
+        if mantissa >= LOG2_GUARD_ULPS {
+            // ratio = (1 + f) 2^e with f >= 2^-40: log2 lies in (e, e + 1], at least 1e-12 above e
+            // (far beyond libm's rounding there), so its ceiling is e + 1.
+            let exponent = (bits >> F64_MANTISSA_BITS) as usize - F64_EXPONENT_BIAS;
+            return (SWEEP_BISECTIONS + exponent + 1).min(MAX_SWEEP_BISECTIONS);
+        }
+    }
+    sweep_bisections_libm(width, step)
+}
+
+/// Mantissa bits of an `f64`, their mask, and the exponent bias (IEEE 754 binary64).
+const F64_MANTISSA_BITS: u32 = 52;
+const MANTISSA_MASK: u64 = (1 << F64_MANTISSA_BITS) - 1;
+const F64_EXPONENT_BIAS: usize = 1023;
+
+/// Ratios whose mantissa is below this many ulps above a power of two `2^e` (a fraction of
+/// 2^-40) go to libm: there `log2` may round onto `e` itself.
+const LOG2_GUARD_ULPS: u64 = 1 << 12;
+
+/// [`sweep_bisections`] by libm's `log2` (the code its fast path replaces, and its fallback).
+#[inline(never)]
+fn sweep_bisections_libm(width: f64, step: f64) -> usize {
     let extra = (width / step).log2().ceil();
     if extra > 0.0 {
         (SWEEP_BISECTIONS + extra as usize).min(MAX_SWEEP_BISECTIONS)
@@ -417,6 +448,48 @@ mod tests {
                 bisect_one_level(a, b, steps, wiggle).to_bits()
             );
         }
+    }
+
+    /// [`sweep_bisections`]' exponent-bit path gives libm's count for every ratio: random
+    /// ratios over the whole exponent range, powers of two and their neighbours (a few ulps
+    /// either side, where `log2` rounds onto the integer), just past the guard, below 1,
+    /// zero, infinite, NaN and subnormal ratios, and negative steps.
+    #[test]
+    fn sweep_bisections_gives_the_libm_count() {
+        let mut rng = SmallRng::seed_from_u64(0x3c6e_f372_fe94_f82b);
+        let mut cases: Vec<(f64, f64)> = Vec::new();
+        for _ in 0..200_000 {
+            let width = rng.random::<f64>() * 2f64.powi(rng.random_range(-60..60));
+            let step = rng.random::<f64>() * 2f64.powi(rng.random_range(-60..60));
+            cases.push((width, step));
+        }
+        for e in -70..70 {
+            let p = 2f64.powi(e);
+            for ulps in [0u64, 1, 2, 3, 7, 100, LOG2_GUARD_ULPS - 1, LOG2_GUARD_ULPS, LOG2_GUARD_ULPS + 1] {
+                cases.push((f64::from_bits(p.to_bits() + ulps), 1.0));
+                cases.push((f64::from_bits(p.to_bits() - ulps.min(p.to_bits())), 1.0));
+                cases.push((p, f64::from_bits(1.0f64.to_bits() + ulps)));
+            }
+        }
+        let specials = [0.0, -0.0, 1.0, -1.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e-310, f64::MAX];
+        for &a in &specials {
+            for &b in &specials {
+                cases.push((a, b));
+            }
+            cases.push((a, 0.25));
+            cases.push((3.0, a));
+        }
+        let mut fast_path = 0;
+        for &(width, step) in &cases {
+            let ratio = width / step;
+            fast_path += usize::from(ratio > 1.0 && ratio.is_normal() && ratio.to_bits() & MANTISSA_MASK >= LOG2_GUARD_ULPS);
+            assert_eq!(
+                sweep_bisections(width, step),
+                sweep_bisections_libm(width, step),
+                "width {width:e} step {step:e}"
+            );
+        }
+        assert!(fast_path > cases.len() / 3, "{fast_path} of {}", cases.len());
     }
 
     /// The sweeps' shortcut (no evaluation of the bound where the acceleration is within its

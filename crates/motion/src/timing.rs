@@ -388,6 +388,43 @@ fn interval_of_six_axes(bounds: (f64, f64), w: &[f64; 6], r: &[f64; 6], x: f64) 
     (lo, hi)
 }
 
+/// The limit curve's `ṡ²` from the speeds alone at a node: the programmed speed `v` and every
+/// axis's `margin · speed_i / |q'_i|` (axes with `|q'_i|` above 1e-12), squared. The same bits as
+/// [`speed_limit_sq_every_axis`], the loop it replaces (tested): squaring is monotone, so the
+/// square of the smallest speed is the smallest square, and an axis's division is skipped where
+/// its quotient cannot be below the smallest speed so far (its `|q'_i|` times that speed is
+/// below `margin · speed_i` by more than the products' rounding).
+#[inline(always)]
+fn speed_limit_sq(v: f64, dq: &[f64], speed: &[f64], margin: f64) -> f64 {
+    let mut slowest = v.abs();
+    for (&dq, &speed) in dq.iter().zip(speed) {
+        let (d, allowed) = (dq.abs(), speed * margin);
+        // NaN and infinite `slowest` fail the test and take the division, as before.
+        if d > 1e-12 && !(d * slowest * QUOTIENT_GUARD < allowed) {
+            slowest = slowest.min(allowed / d);
+        }
+    }
+    slowest * slowest
+}
+
+/// 1 + 2^-40: a product `d · v` this far below `allowed` means `allowed / d > v` after rounding
+/// (each of the product and the quotient is within half an ulp, 2^-53, of its exact value).
+const QUOTIENT_GUARD: f64 = 1.0 + 1.0 / (1u64 << 40) as f64;
+
+/// The loop [`speed_limit_sq`] replaces: a division per moving axis.
+#[cfg_attr(not(test), allow(dead_code))]
+fn speed_limit_sq_every_axis(v: f64, dq: &[f64], speed: &[f64], margin: f64) -> f64 {
+    let mut x = v * v;
+    for (&dq, &speed) in dq.iter().zip(speed) {
+        let d = dq.abs();
+        if d > 1e-12 {
+            let vj = speed * margin / d;
+            x = x.min(vj * vj);
+        }
+    }
+    x
+}
+
 /// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
 const RAMP_NODE_TIME: f64 = 0.004;
 
@@ -1479,18 +1516,14 @@ impl<'a> MotionPlanner<'a> {
         ws.grid_xlim.resize(m, 0.0);
         let mut cache = std::mem::take(&mut ws.bounds_cache);
         cache.reset(m);
+        let slow_down = self.options.policy == SpeedPolicy::SlowDown;
         for j in 0..m {
             let v = self.path.speed_limit_at(ws.grid_s[j]);
-            let mut x = v * v;
-            if self.options.policy == SpeedPolicy::SlowDown {
-                for i in 0..dof {
-                    let d = ws.grid_dq[j * dof + i].abs();
-                    if d > 1e-12 {
-                        let vj = self.limits.speed[i] * margin / d;
-                        x = x.min(vj * vj);
-                    }
-                }
-            }
+            let mut x = if slow_down {
+                speed_limit_sq(v, &ws.grid_dq[j * dof..(j + 1) * dof], &self.limits.speed, margin)
+            } else {
+                v * v
+            };
             if !x.is_finite() {
                 // vmax with no joint moving along the path: bounded by acceleration below.
                 x = 1e6;
@@ -1811,6 +1844,66 @@ mod tests {
             }
         }
         Some(bounds)
+    }
+
+    /// [`speed_limit_sq`] gives the bits of the division per axis it replaces: random nodes of
+    /// 1 to 7 axes with path derivatives around the 1e-12 threshold, zeros, near ties between
+    /// axes and with the programmed speed (quotients within a few ulps of each other, where the
+    /// skip test must not skip), programmed speeds that are zero, negative, infinite or NaN.
+    #[test]
+    fn speed_limit_sq_gives_the_bits_of_the_division_per_axis() {
+        let mut rng = SmallRng::seed_from_u64(0xbb67_ae85_84ca_a73b);
+        let mut next = move || rng.random::<f64>();
+        let (mut skipped_some, mut cases) = (0usize, 0usize);
+        for case in 0..300_000 {
+            let dof = 1 + case % 7;
+            let margin = [0.98, 1.0, 0.5][case % 3];
+            let speed: Vec<f64> = (0..dof).map(|_| 0.5 + 6.0 * next()).collect();
+            let v = match (next() * 20.0) as usize {
+                0 => 0.0,
+                1 => -0.0,
+                2 => f64::INFINITY,
+                3 => f64::NAN,
+                4 => -1.3 * next(),
+                _ => 3.0 * next(),
+            };
+            let mut dq: Vec<f64> = (0..dof)
+                .map(|_| match (next() * 12.0) as usize {
+                    0 => 0.0,
+                    1 => (next() - 0.5) * 4e-12,
+                    2 => 1e-12,
+                    _ => (next() - 0.5) * 10.0,
+                })
+                .collect();
+            if next() < 0.3 && v.is_finite() && v != 0.0 {
+                // An axis whose quotient ties the programmed speed to within a few ulps.
+                let i = (next() * dof as f64) as usize;
+                let tie = speed[i] * margin / v.abs();
+                dq[i] = f64::from_bits(tie.to_bits().wrapping_add((next() * 7.0) as u64).wrapping_sub(3));
+            }
+            if next() < 0.3 && dof > 1 {
+                // Two axes whose quotients tie to within a few ulps.
+                let r = 1.0 + (next() * 5.0 - 2.0) * f64::EPSILON;
+                dq[1] = dq[0] * speed[1] / speed[0] * r;
+            }
+            let want = speed_limit_sq_every_axis(v, &dq, &speed, margin);
+            let got = speed_limit_sq(v, &dq, &speed, margin);
+            assert_eq!(got.to_bits(), want.to_bits(), "case {case}: v {v} dq {dq:?} speed {speed:?}");
+            // Divisions the fast loop skipped (the test would pass trivially without any).
+            let mut slowest = v.abs();
+            for (&d, &s) in dq.iter().zip(&speed) {
+                let (d, allowed) = (d.abs(), s * margin);
+                if d > 1e-12 {
+                    if d * slowest * QUOTIENT_GUARD < allowed {
+                        skipped_some += 1;
+                    } else {
+                        slowest = slowest.min(allowed / d);
+                    }
+                }
+            }
+            cases += dof;
+        }
+        assert!(skipped_some > cases / 5, "{skipped_some} of {cases}");
     }
 
     #[test]
