@@ -280,30 +280,14 @@ impl JointAccelCoefficients {
         if dof == 0 {
             return;
         }
-        let nodes = dq
-            .chunks_exact(dof)
-            .zip(ddq.chunks_exact(dof))
-            .zip(
-                self.half_width
-                    .chunks_exact_mut(dof)
-                    .zip(self.slope.chunks_exact_mut(dof)),
-            )
-            .zip(self.exact.iter_mut());
-        for (((dq, ddq), (w, r)), exact) in nodes {
-            // Six axes as arrays of known length (two lanes per instruction), else slices.
-            *exact = match (
-                <&[f64; 6]>::try_from(dq),
-                <&[f64; 6]>::try_from(ddq),
-                <&[f64; 6]>::try_from(acceleration),
-                <&mut [f64; 6]>::try_from(&mut *w),
-                <&mut [f64; 6]>::try_from(&mut *r),
-            ) {
-                (Ok(dq), Ok(ddq), Ok(acceleration), Ok(w), Ok(r)) => {
-                    node_coefficients(dq, ddq, acceleration, margin, w, r)
-                }
-                _ => node_coefficients(dq, ddq, acceleration, margin, w, r),
-            };
+        let (w, r, exact) = (&mut self.half_width[..], &mut self.slope[..], &mut self.exact[..]);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, just checked.
+            unsafe { prepare_nodes_avx(dof, dq, ddq, acceleration, margin, w, r, exact) };
+            return;
         }
+        prepare_nodes(dof, dq, ddq, acceleration, margin, w, r, exact);
     }
 
     /// `bounds` narrowed by node `j`'s axes at `x = ṡ²` (a node not marked `exact`).
@@ -321,6 +305,64 @@ impl JointAccelCoefficients {
         }
         (lo, hi)
     }
+}
+
+/// [`JointAccelCoefficients::prepare`]'s loop over the nodes (`w`, `r` node-major, `exact` per
+/// node), inlined into [`prepare_nodes_avx`] and the portable caller.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn prepare_nodes(
+    dof: usize,
+    dq: &[f64],
+    ddq: &[f64],
+    acceleration: &[f64],
+    margin: f64,
+    w: &mut [f64],
+    r: &mut [f64],
+    exact: &mut [bool],
+) {
+    let nodes = dq
+        .chunks_exact(dof)
+        .zip(ddq.chunks_exact(dof))
+        .zip(w.chunks_exact_mut(dof).zip(r.chunks_exact_mut(dof)))
+        .zip(exact.iter_mut());
+    for (((dq, ddq), (w, r)), exact) in nodes {
+        // Six axes as arrays of known length (two lanes per instruction, four with AVX), else
+        // slices.
+        *exact = match (
+            <&[f64; 6]>::try_from(dq),
+            <&[f64; 6]>::try_from(ddq),
+            <&[f64; 6]>::try_from(acceleration),
+            <&mut [f64; 6]>::try_from(&mut *w),
+            <&mut [f64; 6]>::try_from(&mut *r),
+        ) {
+            (Ok(dq), Ok(ddq), Ok(acceleration), Ok(w), Ok(r)) => node_coefficients(dq, ddq, acceleration, margin, w, r),
+            _ => node_coefficients(dq, ddq, acceleration, margin, w, r),
+        };
+    }
+}
+
+/// [`prepare_nodes`] compiled for AVX: its two divisions per node and axis (the limit curve's
+/// largest cost after the IK) four lanes per instruction instead of two. AVX's packed division
+/// rounds as SSE2's does (IEEE 754, correctly rounded), and without the `fma` feature nothing is
+/// fused, so the values are the portable loop's bits (tested).
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx")]
+unsafe fn prepare_nodes_avx(
+    dof: usize,
+    dq: &[f64],
+    ddq: &[f64],
+    acceleration: &[f64],
+    margin: f64,
+    w: &mut [f64],
+    r: &mut [f64],
+    exact: &mut [bool],
+) {
+    prepare_nodes(dof, dq, ddq, acceleration, margin, w, r, exact)
 }
 
 /// One node's `w` and `r` (see [`JointAccelCoefficients`]); true when the node needs the exact
@@ -1844,6 +1886,42 @@ mod tests {
             }
         }
         Some(bounds)
+    }
+
+    /// The AVX build of the coefficients' loop gives the portable loop's bits: random nodes of
+    /// 1 to 7 axes with zeros, tiny and huge path derivatives and limits that are not positive.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn accel_coefficients_avx_gives_the_portable_bits() {
+        if !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut rng = SmallRng::seed_from_u64(0x9b05_688c_2b3e_6c1f);
+        let mut next = move || rng.random::<f64>();
+        for case in 0..3_000 {
+            let dof = 1 + case % 7;
+            let nodes = 1 + case % 50;
+            let mut pick = |scale: f64| match (next() * 20.0) as usize {
+                0 => 0.0,
+                1 => -0.0,
+                2 => (next() - 0.5) * 4e-12,
+                3 => (next() - 0.5) * 1e300,
+                4 => (next() - 0.5) * 1e-300,
+                _ => (next() - 0.5) * scale,
+            };
+            let dq: Vec<f64> = (0..nodes * dof).map(|_| pick(20.0)).collect();
+            let ddq: Vec<f64> = (0..nodes * dof).map(|_| pick(400.0)).collect();
+            let acc: Vec<f64> = (0..dof).map(|_| if next() < 0.05 { 0.0 } else { next() * 30.0 }).collect();
+            let (mut w, mut r, mut exact) = (vec![0.0; nodes * dof], vec![0.0; nodes * dof], vec![false; nodes]);
+            let (mut w_avx, mut r_avx, mut exact_avx) = (w.clone(), r.clone(), exact.clone());
+            prepare_nodes(dof, &dq, &ddq, &acc, 0.98, &mut w, &mut r, &mut exact);
+            // SAFETY: AVX checked above.
+            unsafe { prepare_nodes_avx(dof, &dq, &ddq, &acc, 0.98, &mut w_avx, &mut r_avx, &mut exact_avx) };
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&w), bits(&w_avx), "case {case}");
+            assert_eq!(bits(&r), bits(&r_avx), "case {case}");
+            assert_eq!(exact, exact_avx, "case {case}");
+        }
     }
 
     /// [`speed_limit_sq`] gives the bits of the division per axis it replaces: random nodes of
