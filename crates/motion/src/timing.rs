@@ -855,6 +855,9 @@ pub struct MotionWorkspace {
     grid_x: Vec<f64>,
     grid_xlim: Vec<f64>,
     grid_t: Vec<f64>,
+    /// The path speed `√ṡ²` at every grid node once the profile is final (the node times and
+    /// the samples take each node's root from here instead of one per use).
+    grid_v: Vec<f64>,
     /// First and last grid node of every stop-to-stop stretch (the TCP stops at both).
     grid_stops: Vec<(usize, usize)>,
     // Samples at the controller period
@@ -1599,6 +1602,8 @@ impl<'a> MotionPlanner<'a> {
             self.limit_jerk(ws);
         }
         // Time at the nodes.
+        ws.grid_v.clear();
+        ws.grid_v.extend(ws.grid_x.iter().map(|x| x.sqrt()));
         ws.grid_t.clear();
         ws.grid_t.push(0.0);
         for j in 0..m - 1 {
@@ -1608,7 +1613,7 @@ impl<'a> MotionPlanner<'a> {
                 ws.grid_t.push(ws.grid_t[j]);
                 continue;
             }
-            let v = ws.grid_x[j].sqrt() + ws.grid_x[j + 1].sqrt();
+            let v = ws.grid_v[j] + ws.grid_v[j + 1];
             if v < 2.0 * MIN_PATH_SPEED_M_S {
                 // The more permissive of the two nodes holds the binding limit.
                 let k = if ws.grid_xlim[j] >= ws.grid_xlim[j + 1] {
@@ -1809,7 +1814,7 @@ impl<'a> MotionPlanner<'a> {
                 j += 1;
             }
             let (s0, s1) = (ws.grid_s[j], ws.grid_s[j + 1]);
-            let (v0, v1) = (ws.grid_x[j].sqrt(), ws.grid_x[j + 1].sqrt());
+            let (v0, v1) = (ws.grid_v[j], ws.grid_v[j + 1]);
             let h = ws.grid_t[j + 1] - ws.grid_t[j];
             let a = if h > 0.0 { (v1 - v0) / h } else { 0.0 };
             let tau = (t - ws.grid_t[j]).clamp(0.0, h);
