@@ -38,6 +38,10 @@ pub struct JerkBuffers {
     phi: Vec<f64>,
     /// `x + Φ` at every node (the points whose hull the pass takes).
     lifted: Vec<f64>,
+    /// `√max(x, 0)` at every node and the segment times from them: in their own loops, which
+    /// run two lanes per instruction, before the serial sum of `Φ`.
+    roots: Vec<f64>,
+    taus: Vec<f64>,
     hull: Vec<usize>,
 }
 
@@ -331,17 +335,25 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     buf.phi.clear();
     buf.phi.resize(n, 0.0);
     let mut slope = 0.0;
-    let root = |v: f64| v.max(0.0).sqrt();
-    // Each node's root once: segment j's end is segment j + 1's start.
-    let mut root_j = root(x[1]);
-    let mut prev_tau = segment_time_from_roots(s[1] - s[0], root(x[0]), root_j);
+    // Each node's root once (segment j's end is segment j + 1's start), and each segment's time,
+    // before the serial sum: the same operations on the same values as in one loop.
+    buf.roots.clear();
+    buf.roots.extend(x.iter().map(|v| v.max(0.0).sqrt()));
+    buf.taus.clear();
+    let roots = &buf.roots[..n];
+    buf.taus.extend(
+        s[..n]
+            .windows(2)
+            .zip(roots.windows(2))
+            .map(|(s, r)| segment_time_from_roots(s[1] - s[0], r[0], r[1])),
+    );
+    let taus = &buf.taus[..n - 1];
+    let mut prev_tau = taus[0];
     for j in 1..n {
         let h = s[j] - s[j - 1];
         buf.phi[j] = buf.phi[j - 1] + 2.0 * h * slope;
         if j + 1 < n {
-            let root_next = root(x[j + 1]);
-            let tau = segment_time_from_roots(s[j + 1] - s[j], root_j, root_next);
-            root_j = root_next;
+            let tau = taus[j];
             let t = 0.5 * (prev_tau + tau);
             if t.is_finite() {
                 slope += jerk * t;
@@ -541,6 +553,100 @@ mod tests {
         }
         // The sweeps lower some nodes (the bisections run) and leave most alone.
         assert!(lowered > total / 50 && lowered < total / 2, "{lowered} of {total}");
+    }
+
+    /// [`concave_pass`] before its roots and segment times got their own loops: one loop.
+    fn concave_pass_one_loop(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) {
+        let n = x.len();
+        if n < 3 {
+            return;
+        }
+        // Φ with slope (in acceleration units) rising by J T_j at every interior node.
+        buf.phi.clear();
+        buf.phi.resize(n, 0.0);
+        let mut slope = 0.0;
+        let root = |v: f64| v.max(0.0).sqrt();
+        // Each node's root once: segment j's end is segment j + 1's start.
+        let mut root_j = root(x[1]);
+        let mut prev_tau = segment_time_from_roots(s[1] - s[0], root(x[0]), root_j);
+        for j in 1..n {
+            let h = s[j] - s[j - 1];
+            buf.phi[j] = buf.phi[j - 1] + 2.0 * h * slope;
+            if j + 1 < n {
+                let root_next = root(x[j + 1]);
+                let tau = segment_time_from_roots(s[j + 1] - s[j], root_j, root_next);
+                root_j = root_next;
+                let t = 0.5 * (prev_tau + tau);
+                if t.is_finite() {
+                    slope += jerk * t;
+                }
+                prev_tau = tau;
+            }
+        }
+        // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
+        // vertices keep their `x` below, so the values stay those of `x` as given.
+        buf.lifted.clear();
+        buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
+        let g = &buf.lifted[..n];
+        buf.hull.clear();
+        for k in 0..n {
+            while buf.hull.len() >= 2 {
+                let (p, q) = (buf.hull[buf.hull.len() - 2], buf.hull[buf.hull.len() - 1]);
+                let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
+                if cross <= 0.0 {
+                    buf.hull.pop();
+                } else {
+                    break;
+                }
+            }
+            buf.hull.push(k);
+        }
+        for w in 1..buf.hull.len() {
+            let (p, q) = (buf.hull[w - 1], buf.hull[w]);
+            let (gp, gq) = (g[p], g[q]);
+            let span = s[q] - s[p];
+            if span <= 0.0 {
+                continue;
+            }
+            for k in p + 1..q {
+                let hull = gp + (gq - gp) * (s[k] - s[p]) / span;
+                x[k] = (hull - buf.phi[k]).max(0.0).min(x[k]);
+            }
+        }
+    }
+
+    /// [`concave_pass`] gives the bits of the one-loop pass it replaces: random profiles with
+    /// stops inside, plateaus, zero-length segments (a stop's duplicated node) and negative
+    /// values (clamped to zero in the roots), at three jerk limits.
+    #[test]
+    fn concave_pass_gives_the_bits_of_the_one_loop_pass() {
+        let mut rng = SmallRng::seed_from_u64(0x1f83_d9ab_fb41_bd6b);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut buf, mut buf_ref) = (JerkBuffers::default(), JerkBuffers::default());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut lowered = 0;
+        for case in 0..3_000 {
+            let n = 3 + case % 300;
+            let mut s = vec![0.0];
+            for _ in 1..n {
+                let step = if uniform() < 0.02 { 0.0 } else { 0.004 * (0.2 + uniform()) };
+                s.push(s[s.len() - 1] + step);
+            }
+            let x: Vec<f64> = (0..n)
+                .map(|_| match (uniform() * 20.0) as usize {
+                    0 => 0.0,
+                    1 => -1e-3 * uniform(),
+                    _ => 4.0 * uniform(),
+                })
+                .collect();
+            let jerk = [47.5, 5.0, 1e4][case % 3];
+            let (mut fast, mut reference) = (x.clone(), x.clone());
+            concave_pass(&s, &mut fast, jerk, &mut buf);
+            concave_pass_one_loop(&s, &mut reference, jerk, &mut buf_ref);
+            assert_eq!(bits(&fast), bits(&reference), "case {case}");
+            lowered += x.iter().zip(&fast).filter(|(a, b)| a != b).count();
+        }
+        assert!(lowered > 10_000, "{lowered}");
     }
 
     /// A trapezoid-like profile with a dip: the three passes bring the node jerk under the limit
