@@ -477,13 +477,33 @@ mod tests {
         }
         for e in -70..70 {
             let p = 2f64.powi(e);
-            for ulps in [0u64, 1, 2, 3, 7, 100, LOG2_GUARD_ULPS - 1, LOG2_GUARD_ULPS, LOG2_GUARD_ULPS + 1] {
+            for ulps in [
+                0u64,
+                1,
+                2,
+                3,
+                7,
+                100,
+                LOG2_GUARD_ULPS - 1,
+                LOG2_GUARD_ULPS,
+                LOG2_GUARD_ULPS + 1,
+            ] {
                 cases.push((f64::from_bits(p.to_bits() + ulps), 1.0));
                 cases.push((f64::from_bits(p.to_bits() - ulps.min(p.to_bits())), 1.0));
                 cases.push((p, f64::from_bits(1.0f64.to_bits() + ulps)));
             }
         }
-        let specials = [0.0, -0.0, 1.0, -1.0, f64::INFINITY, f64::NEG_INFINITY, f64::NAN, 1e-310, f64::MAX];
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1e-310,
+            f64::MAX,
+        ];
         for &a in &specials {
             for &b in &specials {
                 cases.push((a, b));
@@ -494,7 +514,8 @@ mod tests {
         let mut fast_path = 0;
         for &(width, step) in &cases {
             let ratio = width / step;
-            fast_path += usize::from(ratio > 1.0 && ratio.is_normal() && ratio.to_bits() & MANTISSA_MASK >= LOG2_GUARD_ULPS);
+            fast_path +=
+                usize::from(ratio > 1.0 && ratio.is_normal() && ratio.to_bits() & MANTISSA_MASK >= LOG2_GUARD_ULPS);
             assert_eq!(
                 sweep_bisections(width, step),
                 sweep_bisections_libm(width, step),
@@ -629,7 +650,11 @@ mod tests {
             let n = 3 + case % 300;
             let mut s = vec![0.0];
             for _ in 1..n {
-                let step = if uniform() < 0.02 { 0.0 } else { 0.004 * (0.2 + uniform()) };
+                let step = if uniform() < 0.02 {
+                    0.0
+                } else {
+                    0.004 * (0.2 + uniform())
+                };
                 s.push(s[s.len() - 1] + step);
             }
             let x: Vec<f64> = (0..n)

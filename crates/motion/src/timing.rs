@@ -1916,7 +1916,9 @@ mod tests {
             };
             let dq: Vec<f64> = (0..nodes * dof).map(|_| pick(20.0)).collect();
             let ddq: Vec<f64> = (0..nodes * dof).map(|_| pick(400.0)).collect();
-            let acc: Vec<f64> = (0..dof).map(|_| if next() < 0.05 { 0.0 } else { next() * 30.0 }).collect();
+            let acc: Vec<f64> = (0..dof)
+                .map(|_| if next() < 0.05 { 0.0 } else { next() * 30.0 })
+                .collect();
             let (mut w, mut r, mut exact) = (vec![0.0; nodes * dof], vec![0.0; nodes * dof], vec![false; nodes]);
             let (mut w_avx, mut r_avx, mut exact_avx) = (w.clone(), r.clone(), exact.clone());
             prepare_nodes(dof, &dq, &ddq, &acc, 0.98, &mut w, &mut r, &mut exact);
@@ -1971,7 +1973,11 @@ mod tests {
             }
             let want = speed_limit_sq_every_axis(v, &dq, &speed, margin);
             let got = speed_limit_sq(v, &dq, &speed, margin);
-            assert_eq!(got.to_bits(), want.to_bits(), "case {case}: v {v} dq {dq:?} speed {speed:?}");
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "case {case}: v {v} dq {dq:?} speed {speed:?}"
+            );
             // Divisions the fast loop skipped (the test would pass trivially without any).
             let mut slowest = v.abs();
             for (&d, &s) in dq.iter().zip(&speed) {
