@@ -442,7 +442,8 @@ fn speed_limit_sq(v: f64, dq: &[f64], speed: &[f64], margin: f64) -> f64 {
     for (&dq, &speed) in dq.iter().zip(speed) {
         let (d, allowed) = (dq.abs(), speed * margin);
         // NaN and infinite `slowest` fail the test and take the division, as before.
-        if d > 1e-12 && !(d * slowest * QUOTIENT_GUARD < allowed) {
+        let cannot_bind = d * slowest * QUOTIENT_GUARD < allowed;
+        if d > 1e-12 && !cannot_bind {
             slowest = slowest.min(allowed / d);
         }
     }
