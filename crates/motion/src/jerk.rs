@@ -38,6 +38,10 @@ pub struct JerkBuffers {
     phi: Vec<f64>,
     /// `x + Φ` at every node (the points whose hull the pass takes).
     lifted: Vec<f64>,
+    /// `√max(x, 0)` at every node and the segment times from them: in their own loops, which
+    /// run two lanes per instruction, before the serial sum of `Φ`.
+    roots: Vec<f64>,
+    taus: Vec<f64>,
     hull: Vec<usize>,
 }
 
@@ -137,8 +141,39 @@ const MAX_SWEEP_BISECTIONS: usize = 52;
 /// step `step` the jerk bound allows at the node: a tolerance relative to the step, not to the
 /// acceleration, so that a ramp of many small steps does not lose a fraction of its
 /// acceleration at each node (which would grow with the node count).
+///
+/// `⌈log2(width / step)⌉` comes from the ratio's exponent bits where that is libm's answer
+/// too (libm's `log2` was 1 % of the scan's CPU time); ratios within [`LOG2_GUARD_ULPS`] of a
+/// power of two, and ratios that are not normal numbers above 1, take the libm code
+/// ([`sweep_bisections_libm`]), so the count is the same in every case (tested).
 #[inline]
 fn sweep_bisections(width: f64, step: f64) -> usize {
+    let ratio = width / step;
+    if ratio > 1.0 && ratio.is_normal() {
+        let bits = ratio.to_bits();
+        let mantissa = bits & MANTISSA_MASK;
+        if mantissa >= LOG2_GUARD_ULPS {
+            // ratio = (1 + f) 2^e with f >= 2^-40: log2 lies in (e, e + 1], at least 1e-12 above e
+            // (far beyond libm's rounding there), so its ceiling is e + 1.
+            let exponent = (bits >> F64_MANTISSA_BITS) as usize - F64_EXPONENT_BIAS;
+            return (SWEEP_BISECTIONS + exponent + 1).min(MAX_SWEEP_BISECTIONS);
+        }
+    }
+    sweep_bisections_libm(width, step)
+}
+
+/// Mantissa bits of an `f64`, their mask, and the exponent bias (IEEE 754 binary64).
+const F64_MANTISSA_BITS: u32 = 52;
+const MANTISSA_MASK: u64 = (1 << F64_MANTISSA_BITS) - 1;
+const F64_EXPONENT_BIAS: usize = 1023;
+
+/// Ratios whose mantissa is below this many ulps above a power of two `2^e` (a fraction of
+/// 2^-40) go to libm: there `log2` may round onto `e` itself.
+const LOG2_GUARD_ULPS: u64 = 1 << 12;
+
+/// [`sweep_bisections`] by libm's `log2` (the code its fast path replaces, and its fallback).
+#[inline(never)]
+fn sweep_bisections_libm(width: f64, step: f64) -> usize {
     let extra = (width / step).log2().ceil();
     if extra > 0.0 {
         (SWEEP_BISECTIONS + extra as usize).min(MAX_SWEEP_BISECTIONS)
@@ -300,17 +335,25 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     buf.phi.clear();
     buf.phi.resize(n, 0.0);
     let mut slope = 0.0;
-    let root = |v: f64| v.max(0.0).sqrt();
-    // Each node's root once: segment j's end is segment j + 1's start.
-    let mut root_j = root(x[1]);
-    let mut prev_tau = segment_time_from_roots(s[1] - s[0], root(x[0]), root_j);
+    // Each node's root once (segment j's end is segment j + 1's start), and each segment's time,
+    // before the serial sum: the same operations on the same values as in one loop.
+    buf.roots.clear();
+    buf.roots.extend(x.iter().map(|v| v.max(0.0).sqrt()));
+    buf.taus.clear();
+    let roots = &buf.roots[..n];
+    buf.taus.extend(
+        s[..n]
+            .windows(2)
+            .zip(roots.windows(2))
+            .map(|(s, r)| segment_time_from_roots(s[1] - s[0], r[0], r[1])),
+    );
+    let taus = &buf.taus[..n - 1];
+    let mut prev_tau = taus[0];
     for j in 1..n {
         let h = s[j] - s[j - 1];
         buf.phi[j] = buf.phi[j - 1] + 2.0 * h * slope;
         if j + 1 < n {
-            let root_next = root(x[j + 1]);
-            let tau = segment_time_from_roots(s[j + 1] - s[j], root_j, root_next);
-            root_j = root_next;
+            let tau = taus[j];
             let t = 0.5 * (prev_tau + tau);
             if t.is_finite() {
                 slope += jerk * t;
@@ -419,6 +462,69 @@ mod tests {
         }
     }
 
+    /// [`sweep_bisections`]' exponent-bit path gives libm's count for every ratio: random
+    /// ratios over the whole exponent range, powers of two and their neighbours (a few ulps
+    /// either side, where `log2` rounds onto the integer), just past the guard, below 1,
+    /// zero, infinite, NaN and subnormal ratios, and negative steps.
+    #[test]
+    fn sweep_bisections_gives_the_libm_count() {
+        let mut rng = SmallRng::seed_from_u64(0x3c6e_f372_fe94_f82b);
+        let mut cases: Vec<(f64, f64)> = Vec::new();
+        for _ in 0..200_000 {
+            let width = rng.random::<f64>() * 2f64.powi(rng.random_range(-60..60));
+            let step = rng.random::<f64>() * 2f64.powi(rng.random_range(-60..60));
+            cases.push((width, step));
+        }
+        for e in -70..70 {
+            let p = 2f64.powi(e);
+            for ulps in [
+                0u64,
+                1,
+                2,
+                3,
+                7,
+                100,
+                LOG2_GUARD_ULPS - 1,
+                LOG2_GUARD_ULPS,
+                LOG2_GUARD_ULPS + 1,
+            ] {
+                cases.push((f64::from_bits(p.to_bits() + ulps), 1.0));
+                cases.push((f64::from_bits(p.to_bits() - ulps.min(p.to_bits())), 1.0));
+                cases.push((p, f64::from_bits(1.0f64.to_bits() + ulps)));
+            }
+        }
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1e-310,
+            f64::MAX,
+        ];
+        for &a in &specials {
+            for &b in &specials {
+                cases.push((a, b));
+            }
+            cases.push((a, 0.25));
+            cases.push((3.0, a));
+        }
+        let mut fast_path = 0;
+        for &(width, step) in &cases {
+            let ratio = width / step;
+            fast_path +=
+                usize::from(ratio > 1.0 && ratio.is_normal() && ratio.to_bits() & MANTISSA_MASK >= LOG2_GUARD_ULPS);
+            assert_eq!(
+                sweep_bisections(width, step),
+                sweep_bisections_libm(width, step),
+                "width {width:e} step {step:e}"
+            );
+        }
+        assert!(fast_path > cases.len() / 3, "{fast_path} of {}", cases.len());
+    }
+
     /// The sweeps' shortcut (no evaluation of the bound where the acceleration is within its
     /// value at segment time 0) gives the bits of evaluating it at every node: random profiles
     /// of rises, drops, plateaus, zeros (stops inside, as after a lowered node) and near-equal
@@ -468,6 +574,104 @@ mod tests {
         }
         // The sweeps lower some nodes (the bisections run) and leave most alone.
         assert!(lowered > total / 50 && lowered < total / 2, "{lowered} of {total}");
+    }
+
+    /// [`concave_pass`] before its roots and segment times got their own loops: one loop.
+    fn concave_pass_one_loop(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) {
+        let n = x.len();
+        if n < 3 {
+            return;
+        }
+        // Φ with slope (in acceleration units) rising by J T_j at every interior node.
+        buf.phi.clear();
+        buf.phi.resize(n, 0.0);
+        let mut slope = 0.0;
+        let root = |v: f64| v.max(0.0).sqrt();
+        // Each node's root once: segment j's end is segment j + 1's start.
+        let mut root_j = root(x[1]);
+        let mut prev_tau = segment_time_from_roots(s[1] - s[0], root(x[0]), root_j);
+        for j in 1..n {
+            let h = s[j] - s[j - 1];
+            buf.phi[j] = buf.phi[j - 1] + 2.0 * h * slope;
+            if j + 1 < n {
+                let root_next = root(x[j + 1]);
+                let tau = segment_time_from_roots(s[j + 1] - s[j], root_j, root_next);
+                root_j = root_next;
+                let t = 0.5 * (prev_tau + tau);
+                if t.is_finite() {
+                    slope += jerk * t;
+                }
+                prev_tau = tau;
+            }
+        }
+        // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
+        // vertices keep their `x` below, so the values stay those of `x` as given.
+        buf.lifted.clear();
+        buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
+        let g = &buf.lifted[..n];
+        buf.hull.clear();
+        for k in 0..n {
+            while buf.hull.len() >= 2 {
+                let (p, q) = (buf.hull[buf.hull.len() - 2], buf.hull[buf.hull.len() - 1]);
+                let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
+                if cross <= 0.0 {
+                    buf.hull.pop();
+                } else {
+                    break;
+                }
+            }
+            buf.hull.push(k);
+        }
+        for w in 1..buf.hull.len() {
+            let (p, q) = (buf.hull[w - 1], buf.hull[w]);
+            let (gp, gq) = (g[p], g[q]);
+            let span = s[q] - s[p];
+            if span <= 0.0 {
+                continue;
+            }
+            for k in p + 1..q {
+                let hull = gp + (gq - gp) * (s[k] - s[p]) / span;
+                x[k] = (hull - buf.phi[k]).max(0.0).min(x[k]);
+            }
+        }
+    }
+
+    /// [`concave_pass`] gives the bits of the one-loop pass it replaces: random profiles with
+    /// stops inside, plateaus, zero-length segments (a stop's duplicated node) and negative
+    /// values (clamped to zero in the roots), at three jerk limits.
+    #[test]
+    fn concave_pass_gives_the_bits_of_the_one_loop_pass() {
+        let mut rng = SmallRng::seed_from_u64(0x1f83_d9ab_fb41_bd6b);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut buf, mut buf_ref) = (JerkBuffers::default(), JerkBuffers::default());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut lowered = 0;
+        for case in 0..3_000 {
+            let n = 3 + case % 300;
+            let mut s = vec![0.0];
+            for _ in 1..n {
+                let step = if uniform() < 0.02 {
+                    0.0
+                } else {
+                    0.004 * (0.2 + uniform())
+                };
+                s.push(s[s.len() - 1] + step);
+            }
+            let x: Vec<f64> = (0..n)
+                .map(|_| match (uniform() * 20.0) as usize {
+                    0 => 0.0,
+                    1 => -1e-3 * uniform(),
+                    _ => 4.0 * uniform(),
+                })
+                .collect();
+            let jerk = [47.5, 5.0, 1e4][case % 3];
+            let (mut fast, mut reference) = (x.clone(), x.clone());
+            concave_pass(&s, &mut fast, jerk, &mut buf);
+            concave_pass_one_loop(&s, &mut reference, jerk, &mut buf_ref);
+            assert_eq!(bits(&fast), bits(&reference), "case {case}");
+            lowered += x.iter().zip(&fast).filter(|(a, b)| a != b).count();
+        }
+        assert!(lowered > 10_000, "{lowered}");
     }
 
     /// A trapezoid-like profile with a dip: the three passes bring the node jerk under the limit

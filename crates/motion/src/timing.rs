@@ -280,30 +280,14 @@ impl JointAccelCoefficients {
         if dof == 0 {
             return;
         }
-        let nodes = dq
-            .chunks_exact(dof)
-            .zip(ddq.chunks_exact(dof))
-            .zip(
-                self.half_width
-                    .chunks_exact_mut(dof)
-                    .zip(self.slope.chunks_exact_mut(dof)),
-            )
-            .zip(self.exact.iter_mut());
-        for (((dq, ddq), (w, r)), exact) in nodes {
-            // Six axes as arrays of known length (two lanes per instruction), else slices.
-            *exact = match (
-                <&[f64; 6]>::try_from(dq),
-                <&[f64; 6]>::try_from(ddq),
-                <&[f64; 6]>::try_from(acceleration),
-                <&mut [f64; 6]>::try_from(&mut *w),
-                <&mut [f64; 6]>::try_from(&mut *r),
-            ) {
-                (Ok(dq), Ok(ddq), Ok(acceleration), Ok(w), Ok(r)) => {
-                    node_coefficients(dq, ddq, acceleration, margin, w, r)
-                }
-                _ => node_coefficients(dq, ddq, acceleration, margin, w, r),
-            };
+        let (w, r, exact) = (&mut self.half_width[..], &mut self.slope[..], &mut self.exact[..]);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, just checked.
+            unsafe { prepare_nodes_avx(dof, dq, ddq, acceleration, margin, w, r, exact) };
+            return;
         }
+        prepare_nodes(dof, dq, ddq, acceleration, margin, w, r, exact);
     }
 
     /// `bounds` narrowed by node `j`'s axes at `x = ṡ²` (a node not marked `exact`).
@@ -321,6 +305,64 @@ impl JointAccelCoefficients {
         }
         (lo, hi)
     }
+}
+
+/// [`JointAccelCoefficients::prepare`]'s loop over the nodes (`w`, `r` node-major, `exact` per
+/// node), inlined into [`prepare_nodes_avx`] and the portable caller.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn prepare_nodes(
+    dof: usize,
+    dq: &[f64],
+    ddq: &[f64],
+    acceleration: &[f64],
+    margin: f64,
+    w: &mut [f64],
+    r: &mut [f64],
+    exact: &mut [bool],
+) {
+    let nodes = dq
+        .chunks_exact(dof)
+        .zip(ddq.chunks_exact(dof))
+        .zip(w.chunks_exact_mut(dof).zip(r.chunks_exact_mut(dof)))
+        .zip(exact.iter_mut());
+    for (((dq, ddq), (w, r)), exact) in nodes {
+        // Six axes as arrays of known length (two lanes per instruction, four with AVX), else
+        // slices.
+        *exact = match (
+            <&[f64; 6]>::try_from(dq),
+            <&[f64; 6]>::try_from(ddq),
+            <&[f64; 6]>::try_from(acceleration),
+            <&mut [f64; 6]>::try_from(&mut *w),
+            <&mut [f64; 6]>::try_from(&mut *r),
+        ) {
+            (Ok(dq), Ok(ddq), Ok(acceleration), Ok(w), Ok(r)) => node_coefficients(dq, ddq, acceleration, margin, w, r),
+            _ => node_coefficients(dq, ddq, acceleration, margin, w, r),
+        };
+    }
+}
+
+/// [`prepare_nodes`] compiled for AVX: its two divisions per node and axis (the limit curve's
+/// largest cost after the IK) four lanes per instruction instead of two. AVX's packed division
+/// rounds as SSE2's does (IEEE 754, correctly rounded), and without the `fma` feature nothing is
+/// fused, so the values are the portable loop's bits (tested).
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+#[target_feature(enable = "avx")]
+unsafe fn prepare_nodes_avx(
+    dof: usize,
+    dq: &[f64],
+    ddq: &[f64],
+    acceleration: &[f64],
+    margin: f64,
+    w: &mut [f64],
+    r: &mut [f64],
+    exact: &mut [bool],
+) {
+    prepare_nodes(dof, dq, ddq, acceleration, margin, w, r, exact)
 }
 
 /// One node's `w` and `r` (see [`JointAccelCoefficients`]); true when the node needs the exact
@@ -386,6 +428,44 @@ fn interval_of_six_axes(bounds: (f64, f64), w: &[f64; 6], r: &[f64; 6], x: f64) 
         smaller(smaller(u[4], u[5]), bounds.1),
     );
     (lo, hi)
+}
+
+/// The limit curve's `ṡ²` from the speeds alone at a node: the programmed speed `v` and every
+/// axis's `margin · speed_i / |q'_i|` (axes with `|q'_i|` above 1e-12), squared. The same bits as
+/// [`speed_limit_sq_every_axis`], the loop it replaces (tested): squaring is monotone, so the
+/// square of the smallest speed is the smallest square, and an axis's division is skipped where
+/// its quotient cannot be below the smallest speed so far (its `|q'_i|` times that speed is
+/// below `margin · speed_i` by more than the products' rounding).
+#[inline(always)]
+fn speed_limit_sq(v: f64, dq: &[f64], speed: &[f64], margin: f64) -> f64 {
+    let mut slowest = v.abs();
+    for (&dq, &speed) in dq.iter().zip(speed) {
+        let (d, allowed) = (dq.abs(), speed * margin);
+        // NaN and infinite `slowest` fail the test and take the division, as before.
+        let cannot_bind = d * slowest * QUOTIENT_GUARD < allowed;
+        if d > 1e-12 && !cannot_bind {
+            slowest = slowest.min(allowed / d);
+        }
+    }
+    slowest * slowest
+}
+
+/// 1 + 2^-40: a product `d · v` this far below `allowed` means `allowed / d > v` after rounding
+/// (each of the product and the quotient is within half an ulp, 2^-53, of its exact value).
+const QUOTIENT_GUARD: f64 = 1.0 + 1.0 / (1u64 << 40) as f64;
+
+/// The loop [`speed_limit_sq`] replaces: a division per moving axis.
+#[cfg_attr(not(test), allow(dead_code))]
+fn speed_limit_sq_every_axis(v: f64, dq: &[f64], speed: &[f64], margin: f64) -> f64 {
+    let mut x = v * v;
+    for (&dq, &speed) in dq.iter().zip(speed) {
+        let d = dq.abs();
+        if d > 1e-12 {
+            let vj = speed * margin / d;
+            x = x.min(vj * vj);
+        }
+    }
+    x
 }
 
 /// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
@@ -776,6 +856,9 @@ pub struct MotionWorkspace {
     grid_x: Vec<f64>,
     grid_xlim: Vec<f64>,
     grid_t: Vec<f64>,
+    /// The path speed `√ṡ²` at every grid node once the profile is final (the node times and
+    /// the samples take each node's root from here instead of one per use).
+    grid_v: Vec<f64>,
     /// First and last grid node of every stop-to-stop stretch (the TCP stops at both).
     grid_stops: Vec<(usize, usize)>,
     // Samples at the controller period
@@ -1501,18 +1584,14 @@ impl<'a> MotionPlanner<'a> {
         ws.grid_xlim.resize(m, 0.0);
         let mut cache = std::mem::take(&mut ws.bounds_cache);
         cache.reset(m);
+        let slow_down = self.options.policy == SpeedPolicy::SlowDown;
         for j in 0..m {
             let v = self.path.speed_limit_at(ws.grid_s[j]);
-            let mut x = v * v;
-            if self.options.policy == SpeedPolicy::SlowDown {
-                for i in 0..dof {
-                    let d = ws.grid_dq[j * dof + i].abs();
-                    if d > 1e-12 {
-                        let vj = self.limits.speed[i] * margin / d;
-                        x = x.min(vj * vj);
-                    }
-                }
-            }
+            let mut x = if slow_down {
+                speed_limit_sq(v, &ws.grid_dq[j * dof..(j + 1) * dof], &self.limits.speed, margin)
+            } else {
+                v * v
+            };
             if !x.is_finite() {
                 // vmax with no joint moving along the path: bounded by acceleration below.
                 x = 1e6;
@@ -1546,6 +1625,8 @@ impl<'a> MotionPlanner<'a> {
             self.limit_jerk(ws);
         }
         // Time at the nodes.
+        ws.grid_v.clear();
+        ws.grid_v.extend(ws.grid_x.iter().map(|x| x.sqrt()));
         ws.grid_t.clear();
         ws.grid_t.push(0.0);
         for j in 0..m - 1 {
@@ -1555,7 +1636,7 @@ impl<'a> MotionPlanner<'a> {
                 ws.grid_t.push(ws.grid_t[j]);
                 continue;
             }
-            let v = ws.grid_x[j].sqrt() + ws.grid_x[j + 1].sqrt();
+            let v = ws.grid_v[j] + ws.grid_v[j + 1];
             if v < 2.0 * MIN_PATH_SPEED_M_S {
                 // The more permissive of the two nodes holds the binding limit.
                 let k = if ws.grid_xlim[j] >= ws.grid_xlim[j + 1] {
@@ -1756,7 +1837,7 @@ impl<'a> MotionPlanner<'a> {
                 j += 1;
             }
             let (s0, s1) = (ws.grid_s[j], ws.grid_s[j + 1]);
-            let (v0, v1) = (ws.grid_x[j].sqrt(), ws.grid_x[j + 1].sqrt());
+            let (v0, v1) = (ws.grid_v[j], ws.grid_v[j + 1]);
             let h = ws.grid_t[j + 1] - ws.grid_t[j];
             let a = if h > 0.0 { (v1 - v0) / h } else { 0.0 };
             let tau = (t - ws.grid_t[j]).clamp(0.0, h);
@@ -1833,6 +1914,108 @@ mod tests {
             }
         }
         Some(bounds)
+    }
+
+    /// The AVX build of the coefficients' loop gives the portable loop's bits: random nodes of
+    /// 1 to 7 axes with zeros, tiny and huge path derivatives and limits that are not positive.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn accel_coefficients_avx_gives_the_portable_bits() {
+        if !std::is_x86_feature_detected!("avx") {
+            return;
+        }
+        let mut rng = SmallRng::seed_from_u64(0x9b05_688c_2b3e_6c1f);
+        let mut next = move || rng.random::<f64>();
+        for case in 0..3_000 {
+            let dof = 1 + case % 7;
+            let nodes = 1 + case % 50;
+            let mut pick = |scale: f64| match (next() * 20.0) as usize {
+                0 => 0.0,
+                1 => -0.0,
+                2 => (next() - 0.5) * 4e-12,
+                3 => (next() - 0.5) * 1e300,
+                4 => (next() - 0.5) * 1e-300,
+                _ => (next() - 0.5) * scale,
+            };
+            let dq: Vec<f64> = (0..nodes * dof).map(|_| pick(20.0)).collect();
+            let ddq: Vec<f64> = (0..nodes * dof).map(|_| pick(400.0)).collect();
+            let acc: Vec<f64> = (0..dof)
+                .map(|_| if next() < 0.05 { 0.0 } else { next() * 30.0 })
+                .collect();
+            let (mut w, mut r, mut exact) = (vec![0.0; nodes * dof], vec![0.0; nodes * dof], vec![false; nodes]);
+            let (mut w_avx, mut r_avx, mut exact_avx) = (w.clone(), r.clone(), exact.clone());
+            prepare_nodes(dof, &dq, &ddq, &acc, 0.98, &mut w, &mut r, &mut exact);
+            // SAFETY: AVX checked above.
+            unsafe { prepare_nodes_avx(dof, &dq, &ddq, &acc, 0.98, &mut w_avx, &mut r_avx, &mut exact_avx) };
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&w), bits(&w_avx), "case {case}");
+            assert_eq!(bits(&r), bits(&r_avx), "case {case}");
+            assert_eq!(exact, exact_avx, "case {case}");
+        }
+    }
+
+    /// [`speed_limit_sq`] gives the bits of the division per axis it replaces: random nodes of
+    /// 1 to 7 axes with path derivatives around the 1e-12 threshold, zeros, near ties between
+    /// axes and with the programmed speed (quotients within a few ulps of each other, where the
+    /// skip test must not skip), programmed speeds that are zero, negative, infinite or NaN.
+    #[test]
+    fn speed_limit_sq_gives_the_bits_of_the_division_per_axis() {
+        let mut rng = SmallRng::seed_from_u64(0xbb67_ae85_84ca_a73b);
+        let mut next = move || rng.random::<f64>();
+        let (mut skipped_some, mut cases) = (0usize, 0usize);
+        for case in 0..300_000 {
+            let dof = 1 + case % 7;
+            let margin = [0.98, 1.0, 0.5][case % 3];
+            let speed: Vec<f64> = (0..dof).map(|_| 0.5 + 6.0 * next()).collect();
+            let v = match (next() * 20.0) as usize {
+                0 => 0.0,
+                1 => -0.0,
+                2 => f64::INFINITY,
+                3 => f64::NAN,
+                4 => -1.3 * next(),
+                _ => 3.0 * next(),
+            };
+            let mut dq: Vec<f64> = (0..dof)
+                .map(|_| match (next() * 12.0) as usize {
+                    0 => 0.0,
+                    1 => (next() - 0.5) * 4e-12,
+                    2 => 1e-12,
+                    _ => (next() - 0.5) * 10.0,
+                })
+                .collect();
+            if next() < 0.3 && v.is_finite() && v != 0.0 {
+                // An axis whose quotient ties the programmed speed to within a few ulps.
+                let i = (next() * dof as f64) as usize;
+                let tie = speed[i] * margin / v.abs();
+                dq[i] = f64::from_bits(tie.to_bits().wrapping_add((next() * 7.0) as u64).wrapping_sub(3));
+            }
+            if next() < 0.3 && dof > 1 {
+                // Two axes whose quotients tie to within a few ulps.
+                let r = 1.0 + (next() * 5.0 - 2.0) * f64::EPSILON;
+                dq[1] = dq[0] * speed[1] / speed[0] * r;
+            }
+            let want = speed_limit_sq_every_axis(v, &dq, &speed, margin);
+            let got = speed_limit_sq(v, &dq, &speed, margin);
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "case {case}: v {v} dq {dq:?} speed {speed:?}"
+            );
+            // Divisions the fast loop skipped (the test would pass trivially without any).
+            let mut slowest = v.abs();
+            for (&d, &s) in dq.iter().zip(&speed) {
+                let (d, allowed) = (d.abs(), s * margin);
+                if d > 1e-12 {
+                    if d * slowest * QUOTIENT_GUARD < allowed {
+                        skipped_some += 1;
+                    } else {
+                        slowest = slowest.min(allowed / d);
+                    }
+                }
+            }
+            cases += dof;
+        }
+        assert!(skipped_some > cases / 5, "{skipped_some} of {cases}");
     }
 
     #[test]
