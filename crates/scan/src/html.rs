@@ -875,10 +875,9 @@ mod tests {
         assert_eq!(s, "[1.23,0,2,null,-1.5,0]");
     }
 
-    /// A large scan's page keeps every k-th feasible row by energy: the lowest is kept, the
-    /// count is bounded, and the kept energies are the k-th ones of the sorted table.
-    #[test]
-    fn a_large_scan_is_thinned_by_energy_rank() {
+    /// The bundled robot scanned on a 15 cm grid into `out` in the returned folder: the job, the
+    /// folder and its summary.
+    fn scan_of_the_bundled_robot() -> (crate::ScanJob, tempfile::TempDir, Value) {
         let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let mut config = crate::ScanConfig::new(repo.join("robots/irb1600/irb1600_10_12.urdf"));
         config.grid_step_m = 0.15;
@@ -887,6 +886,15 @@ mod tests {
         let out = dir.path().join("out");
         crate::scan_to_dir(&job, &out, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
         let summary = read_summary(&out).unwrap();
+        (job, dir, summary)
+    }
+
+    /// A large scan's page keeps every k-th feasible row by energy: the lowest is kept, the
+    /// count is bounded, and the kept energies are the k-th ones of the sorted table.
+    #[test]
+    fn a_large_scan_is_thinned_by_energy_rank() {
+        let (_job, dir, summary) = scan_of_the_bundled_robot();
+        let out = dir.path().join("out");
         let all = read_tables(&out, &summary).unwrap();
         let n = all.feasible.energy_j.len();
         assert_eq!(all.feasible_stride, 1);
@@ -911,14 +919,8 @@ mod tests {
     /// passes are what the page shows (the rejected rows are not read again).
     #[test]
     fn the_scans_page_is_the_page_of_its_folder() {
-        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let mut config = crate::ScanConfig::new(repo.join("robots/irb1600/irb1600_10_12.urdf"));
-        config.grid_step_m = 0.15;
-        let job = crate::ScanJob::load(&config).unwrap();
-        let dir = tempfile::tempdir().unwrap();
+        let (job, dir, summary) = scan_of_the_bundled_robot();
         let out = dir.path().join("out");
-        crate::scan_to_dir(&job, &out, &|_| {}, &std::sync::atomic::AtomicBool::new(false)).unwrap();
-        let summary = read_summary(&out).unwrap();
         let robot = RobotSketch::at_best_start(&job.scene.setup().robot, &out, &summary);
         let from_folder = build_report(&out, &summary, robot.as_ref()).unwrap();
         let written = std::fs::read_to_string(out.join(REPORT_FILE)).unwrap();
