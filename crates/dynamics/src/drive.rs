@@ -444,8 +444,8 @@ impl PowerModel {
             return false;
         }
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, just checked.
+        if crate::lanes::has_avx512f() {
+            // SAFETY: the CPU has AVX-512F and what enabling it implies, just checked.
             unsafe { axes_power_lanes_avx512(axes, self.smoothing_rad_s, tau, qd, qdd, tau_motor, p_axis) };
             return true;
         }

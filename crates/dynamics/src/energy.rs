@@ -66,7 +66,10 @@ impl JointTrajectory {
 /// First and second derivatives of `y` (row-major, `dof` columns) over the (possibly non-uniform)
 /// grid `x`: second-order three-point formulas inside; at each end the one-sided three-point
 /// formula for the first derivative and the neighbour's second derivative. With fewer than 3
-/// points both are zero.
+/// points both are zero. Inside, each row takes the reciprocals of its spacings once: within a
+/// few EPSILON of the quotients (see the test) for spacings whose reciprocals are finite; a
+/// spacing below about 5.6e-309 (subnormal; the scan's samples and timing nodes are far above)
+/// gives infinities.
 pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2: &mut [f64]) {
     let (n, d) = (x.len(), dof);
     if d == 0 {

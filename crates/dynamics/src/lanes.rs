@@ -356,6 +356,17 @@ impl DynamicsModel {
     }
 }
 
+/// Whether the CPU runs the AVX-512F builds of the lanes: AVX-512F and the features the
+/// compiler may use with it (enabling `avx512f` enables AVX2, FMA and F16C too; a virtual CPU
+/// can report AVX-512F with those masked).
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn has_avx512f() -> bool {
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("fma")
+        && std::is_x86_feature_detected!("f16c")
+}
+
 /// Joint torques of [`LANES`] states at once: `tau[i][l]` is [`crate::rnea`]'s torque of joint `i`
 /// at the state `q[i][l]`, `qd[i][l]`, `qdd[i][l]` (joint `i`, lane `l`), up to the rounding of
 /// the lanes' sines and cosines ([`sin_cos_lanes`]; see the module's note for the bound).
@@ -383,8 +394,8 @@ pub fn rnea_lanes(
         ],
     )?;
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, just checked.
+    if has_avx512f() {
+        // SAFETY: the CPU has AVX-512F and what enabling it implies, just checked.
         unsafe { lanes_avx512(model, data, q, qd, qdd, tau) };
         return Ok(());
     }

@@ -15,4 +15,7 @@ pub use arm::ArmIk;
 pub use config::{Config, Elbow, Shoulder, Wrist};
 pub use fk::{Chain, KinematicsError};
 pub use numeric::{NotConverged, NumericalIk};
-pub use opw::{IkFailure, IkSolution, IkSolutions, NotOpw, OpwLanes, OpwParameters, OpwSolver, Singularity, OPW_LANES};
+pub use opw::{
+    IkFailure, IkSolution, IkSolutions, NotOpw, OpwLanes, OpwParameters, OpwSolver, Singularity,
+    LANES_GIVE_SCALAR_BITS, OPW_LANES,
+};

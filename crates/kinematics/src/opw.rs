@@ -897,6 +897,12 @@ fn flipped(t: &[f64; 6]) -> [f64; 6] {
 /// Poses [`OpwSolver::prepare_lanes`] takes at once.
 pub const OPW_LANES: usize = 4;
 
+/// Whether [`OpwSolver::prepare_lanes`] gives the bits of [`OpwSolver::solve_opw`]: its atan2
+/// multiplies and adds separately, as `wide`'s atan2 (the scalar path's) does on x86-64 built
+/// without FMA, the default target. A build with FMA (`-C target-cpu=native`, x86-64-v3) or
+/// another architecture fuses them in `wide`: callers then take the scalar path.
+pub const LANES_GIVE_SCALAR_BITS: bool = cfg!(all(target_arch = "x86_64", not(target_feature = "fma")));
+
 /// The seed-independent part of the IK of [`OPW_LANES`] poses in one configuration (see
 /// [`OpwSolver::prepare_lanes`]): fill `targets`, prepare, then finish each lane in order.
 #[derive(Clone, Copy, Debug)]
@@ -1256,6 +1262,7 @@ mod tests {
     /// [`atan2_vcl`]) has the bits of `wide`'s `f64x4::atan2` and `f64x2::atan2` ([`atan2_six`]'s)
     /// at finite arguments of every magnitude and sign, signed zeros, and near ±pi.
     #[test]
+    #[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))] // see LANES_GIVE_SCALAR_BITS
     fn atan2_lanes_are_wides_atan2_to_the_bit() {
         use crate::sampling::{seeded_rng, SmallRng};
         use rand::Rng;

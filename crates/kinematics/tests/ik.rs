@@ -238,6 +238,7 @@ enum LaneCase {
 /// random poses mixed with the rare paths (singular wrist and shoulder, stretched elbow, axes at
 /// ±180°, out of reach, NaN), in every lane; and most random poses take the lane path.
 #[test]
+#[cfg(all(target_arch = "x86_64", not(target_feature = "fma")))] // see LANES_GIVE_SCALAR_BITS
 #[allow(clippy::needless_range_loop)] // a lane indexes the kinds, the targets and the lanes
 fn ik_lanes_give_the_bits_of_the_scalar_solver() {
     use ps_kinematics::{OpwLanes, OPW_LANES};

@@ -28,7 +28,7 @@ use crate::geometry::GeometricPath;
 use crate::MotionError;
 use nalgebra::{Matrix3, Vector3};
 use ps_dynamics::central_differences;
-use ps_kinematics::{ArmIk, Config, IkFailure, OpwLanes, OpwSolver, OPW_LANES};
+use ps_kinematics::{ArmIk, Config, IkFailure, OpwLanes, OpwSolver, LANES_GIVE_SCALAR_BITS, OPW_LANES};
 use ps_model::Pose;
 
 /// What to do when the programmed speed would drive a joint past its speed limit.
@@ -1289,7 +1289,7 @@ impl<'a> MotionPlanner<'a> {
         let tcp_in_wobj = &self.grid_tcp_in_wobj[j];
         let s = self.grid_s[j];
         let result = match (targets.opw, <&[f64; 6]>::try_from(seed)) {
-            (Some(opw), Ok(seed6)) if q.len() == 6 => {
+            (Some(opw), Ok(seed6)) if q.len() == 6 && LANES_GIVE_SCALAR_BITS => {
                 // Node j and the next ones share the configuration: their geometry in lanes,
                 // each node's turn choice from its seed in order (the same bits as solve_opw).
                 let lane = match j.checked_sub(targets.lanes_first) {

@@ -675,7 +675,11 @@ pub fn scan_to_dir_with(
         line: Vec::new(),
         rejected_mode: job.rejected.unwrap_or_default(),
         fields: Vec::new(),
-        region: resumed.is_none().then(|| crate::html::RegionCells::for_job(job)),
+        // Only a whole scan's page shows the map, and only from every row of this run.
+        region: (resumed.is_none()
+            && job.shard.is_whole()
+            && job.rejected != Some(crate::rejected::RejectedRows::Counts))
+        .then(|| crate::html::RegionCells::for_job(job)),
     };
     let mut report = crate::run::run_from(job, &mut sink, progress, cancel, resumed.map(|c| c.state))?;
     let CsvSink {
