@@ -361,6 +361,13 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
             prev_tau = tau;
         }
     }
+    below_lower_hull(s, x, buf);
+}
+
+/// `x` lowered to the lower convex hull of (s, x + Φ) less Φ (`buf.phi`, filled by the caller):
+/// the concave pass's second half.
+fn below_lower_hull(s: &[f64], x: &mut [f64], buf: &mut JerkBuffers) {
+    let n = x.len();
     // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
     // vertices keep their `x` below, so the values stay those of `x` as given.
     buf.lifted.clear();
@@ -604,36 +611,7 @@ mod tests {
                 prev_tau = tau;
             }
         }
-        // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
-        // vertices keep their `x` below, so the values stay those of `x` as given.
-        buf.lifted.clear();
-        buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
-        let g = &buf.lifted[..n];
-        buf.hull.clear();
-        for k in 0..n {
-            while buf.hull.len() >= 2 {
-                let (p, q) = (buf.hull[buf.hull.len() - 2], buf.hull[buf.hull.len() - 1]);
-                let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
-                if cross <= 0.0 {
-                    buf.hull.pop();
-                } else {
-                    break;
-                }
-            }
-            buf.hull.push(k);
-        }
-        for w in 1..buf.hull.len() {
-            let (p, q) = (buf.hull[w - 1], buf.hull[w]);
-            let (gp, gq) = (g[p], g[q]);
-            let span = s[q] - s[p];
-            if span <= 0.0 {
-                continue;
-            }
-            for k in p + 1..q {
-                let hull = gp + (gq - gp) * (s[k] - s[p]) / span;
-                x[k] = (hull - buf.phi[k]).max(0.0).min(x[k]);
-            }
-        }
+        below_lower_hull(s, x, buf);
     }
 
     /// [`concave_pass`] gives the bits of the one-loop pass it replaces: random profiles with
