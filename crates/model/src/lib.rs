@@ -12,6 +12,7 @@
 //!
 //! Units are SI everywhere: m, rad, s, kg, N·m.
 
+pub mod decimal;
 pub mod drives;
 pub mod error;
 pub mod inertials;

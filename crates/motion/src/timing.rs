@@ -792,12 +792,13 @@ impl PathFailure {
 
     /// Human-readable detail: axis, value, limit, path position.
     pub fn detail(&self) -> String {
+        // `Fixed`: the text of std's `{:.N}`, faster (a rejected row's detail is written for
+        // every placement the quick check refuses).
+        use ps_model::decimal::Fixed;
         match self {
             PathFailure::Unreachable { point, s, position } => {
-                format!(
-                    "path point {point} (s = {s:.4} m) at ({:.4}, {:.4}, {:.4}) m",
-                    position[0], position[1], position[2]
-                )
+                let (s, [x, y, z]) = (Fixed(*s), position.map(Fixed));
+                format!("path point {point} (s = {s:.4} m) at ({x:.4}, {y:.4}, {z:.4}) m")
             }
             PathFailure::JointLimit {
                 point,
@@ -807,11 +808,12 @@ impl PathFailure {
                 lower,
                 upper,
             } => format!(
-                "axis {} = {:.2} deg outside [{:.2}, {:.2}] deg at path point {point} (s = {s:.4} m)",
+                "axis {} = {:.2} deg outside [{:.2}, {:.2}] deg at path point {point} (s = {:.4} m)",
                 axis + 1,
-                value.to_degrees(),
-                lower.to_degrees(),
-                upper.to_degrees()
+                Fixed(value.to_degrees()),
+                Fixed(lower.to_degrees()),
+                Fixed(upper.to_degrees()),
+                Fixed(*s)
             ),
             PathFailure::JointSpeed {
                 point,
@@ -820,23 +822,25 @@ impl PathFailure {
                 value,
                 limit,
             } => format!(
-                "axis {} speed {:.2} deg/s above limit {:.2} deg/s at sample {point} (s = {s:.4} m)",
+                "axis {} speed {:.2} deg/s above limit {:.2} deg/s at sample {point} (s = {:.4} m)",
                 axis + 1,
-                value.to_degrees(),
-                limit.to_degrees()
+                Fixed(value.to_degrees()),
+                Fixed(limit.to_degrees()),
+                Fixed(*s)
             ),
             PathFailure::ConfigurationJump { point, s, axis, step } => {
                 format!(
-                    "axis {} jumps {:.2} deg at path point {point} (s = {s:.4} m)",
+                    "axis {} jumps {:.2} deg at path point {point} (s = {:.4} m)",
                     axis + 1,
-                    step.to_degrees()
+                    Fixed(step.to_degrees()),
+                    Fixed(*s)
                 )
             }
             PathFailure::Singularity { point, s, kind } => {
-                format!("{kind} singularity at path point {point} (s = {s:.4} m)")
+                format!("{kind} singularity at path point {point} (s = {:.4} m)", Fixed(*s))
             }
             PathFailure::TooSlow { point, s, cause } => {
-                format!("at path point {point} (s = {s:.4} m): {cause}")
+                format!("at path point {point} (s = {:.4} m): {cause}", Fixed(*s))
             }
             PathFailure::InvalidInput { detail } => detail.clone(),
         }

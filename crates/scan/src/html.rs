@@ -854,7 +854,7 @@ fn push_numbers(out: &mut String, values: &[f64], decimals: usize) {
             continue;
         }
         buf.clear();
-        let _ = write!(buf, "{v:.decimals$}");
+        let _ = write!(buf, "{:.decimals$}", ps_model::decimal::Fixed(*v));
         let mut s = buf.as_str();
         if s.contains('.') {
             s = s.trim_end_matches('0').trim_end_matches('.');

@@ -706,11 +706,31 @@ pub fn scan_to_dir_with(
             Some(robustness)
         }
     };
-    let tables = write_tables(job, &dir, &ranked, robustness.as_ref(), rejected_mode, cancel);
+    // placements.csv (the copy of every row and its fsync, most of the time after the scan) on a
+    // thread of its own while this one writes the heat map, the traces (two simulations), the
+    // summary and the modules: the files are independent, and the page after them reads them all.
+    let (placements, others) = std::thread::scope(|scope| {
+        let placements = scope.spawn(|| write_placements_table(job, &dir, &ranked, rejected_mode, cancel));
+        let others = (|| {
+            write_heatmap_table(job, &dir, &ranked, robustness.as_ref(), cancel)?;
+            write_traces(job, &dir, &mut report, cancel)?;
+            let text = report.to_json();
+            ps_model::io::write_atomically(&dir.file("summary.json"), |w| w.write_all(text.as_bytes()))?;
+            if job.shard.is_whole() {
+                crate::rapid::write_best_modules(&job.scene.scenarios, &report, &dir.staging)?;
+            }
+            Ok::<(), ScanError>(())
+        })();
+        let placements = placements
+            .join()
+            .unwrap_or_else(|_| Err(ScanError::Internal("writing placements.csv panicked".into())));
+        (placements, others)
+    });
     if cancel.load(Ordering::Relaxed) {
         return Err(ScanError::Cancelled);
     }
-    tables?;
+    placements?;
+    others?;
     if rejected_mode == crate::rejected::RejectedRows::Counts {
         crate::rejected::write_counts(job, &dir.file(REJECTED_TMP), &dir.file(crate::rejected::REJECTIONS_CSV))?;
     }
@@ -718,14 +738,10 @@ pub fn scan_to_dir_with(
     let _ = std::fs::remove_file(dir.file(crate::resume::CHECKPOINT));
     let _ = std::fs::remove_file(dir.file(REJECTED_TMP));
     let _ = std::fs::remove_file(dir.file(FEASIBLE_TMP));
-    write_traces(job, &dir, &mut report, cancel)?;
-    let text = report.to_json();
-    ps_model::io::write_atomically(&dir.file("summary.json"), |w| w.write_all(text.as_bytes()))?;
     if job.shard.is_whole() {
         // The page reads the staged files, as `placement-scan report` reads a finished folder
         // (before the tables become Parquet). A shard's page and modules would show a part of
         // the scan: `merge` writes them for the whole.
-        crate::rapid::write_best_modules(&job.scene.scenarios, &report, &dir.staging)?;
         let summary = crate::html::read_summary(&dir.staging)?;
         let robot = crate::html::RobotSketch::at_best_start(&job.scene.setup().robot, &dir.staging, &summary);
         let page = crate::html::build_report_with(&dir.staging, &summary, robot.as_ref(), region)?;
@@ -826,34 +842,53 @@ fn write_robustness(dir: &OutputDir, u: &crate::uncertainty::UncertaintyReport) 
 
 /// `placements.csv` (feasible rows by energy, copied from their staging file, then the rejected
 /// rows in candidate order) and `heatmap.csv` (with the uncertainty study's columns if it ran).
-fn write_tables(
+/// `Ok` until the row `k` of a long copy at which a signal has come: then an error that ends the
+/// write (nothing is kept).
+fn stop_on_signal(cancel: &AtomicBool, k: usize) -> std::io::Result<()> {
+    if k.is_multiple_of(CANCEL_CHECK_ROWS) && cancel.load(Ordering::Relaxed) {
+        Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"))
+    } else {
+        Ok(())
+    }
+}
+
+/// `placements.csv`: the header, the feasible rows by energy (from their staging file), then the
+/// rejected rows in candidate order when they are kept.
+fn write_placements_table(
     job: &ScanJob,
     dir: &OutputDir,
     ranked: &[Ranked],
-    robustness: Option<&Robustness>,
     rejected_mode: crate::rejected::RejectedRows,
     cancel: &AtomicBool,
 ) -> Result<(), ScanError> {
-    // Copying millions of rows takes a while: a signal stops it (the write fails, nothing is kept).
-    let stopped = |k: usize| {
-        if k.is_multiple_of(CANCEL_CHECK_ROWS) && cancel.load(Ordering::Relaxed) {
-            Err(std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"))
-        } else {
-            Ok(())
-        }
-    };
     let dof = job.scene.setup().robot.dof();
     let has_drives = job.scene.has_drives();
     let placements = dir.file("placements.csv");
     ps_model::io::write_atomically(&placements, |w| {
         write_record(w, &placements_header(dof, has_drives))?;
         let mut f = File::open(dir.file(FEASIBLE_TMP))?;
-        copy_rows_in_order(&mut f, ranked, w, MAX_FEASIBLE_BYTES_IN_MEMORY, &stopped)?;
+        copy_rows_in_order(&mut f, ranked, w, MAX_FEASIBLE_BYTES_IN_MEMORY, &|k| {
+            stop_on_signal(cancel, k)
+        })?;
         if rejected_mode == crate::rejected::RejectedRows::All {
             std::io::copy(&mut File::open(dir.file(REJECTED_TMP))?, w)?;
         }
         Ok(())
     })?;
+    Ok(())
+}
+
+/// `heatmap.csv`: one row per feasible placement by energy, with its share above the best of
+/// its speed (and the uncertainty study's columns when there is one).
+fn write_heatmap_table(
+    job: &ScanJob,
+    dir: &OutputDir,
+    ranked: &[Ranked],
+    robustness: Option<&Robustness>,
+    cancel: &AtomicBool,
+) -> Result<(), ScanError> {
+    let has_drives = job.scene.has_drives();
+    let stopped = |k: usize| stop_on_signal(cancel, k);
     let labels = &job.scene.speed_labels;
     let mut best_energy = vec![f64::NAN; labels.len()];
     for r in ranked.iter().rev() {

@@ -435,7 +435,7 @@ impl Scenario {
                 return Err(self.collision_rejection(
                     Stage::Quick,
                     &c,
-                    format!("at quick-check point {k} (s = {s:.4} m)"),
+                    format!("at quick-check point {k} (s = {:.4} m)", ps_model::decimal::Fixed(s)),
                 ));
             }
             ws.seed.copy_from_slice(&ws.q);
