@@ -556,11 +556,11 @@ impl OpwSolver {
         if ready_bits == 0 {
             return;
         }
-        let [psi, t2, bb, t4, t5, t6] = atan2_lanes(
-            [cy, y2, sin_bb, w12, sin5, w21].map(f64x4::to_array),
-            [cx, x2, cos_b, w02, m, -w20].map(f64x4::to_array),
-        )
-        .map(f64x4::new);
+        // Array literals, not `.map(f64x4::to_array)`: the maps went through memcpy.
+        let y = [cy.to_array(), y2.to_array(), sin_bb.to_array(), w12.to_array(), sin5.to_array(), w21.to_array()];
+        let x = [cx.to_array(), x2.to_array(), cos_b.to_array(), w02.to_array(), m.to_array(), (-w20).to_array()];
+        let a = atan2_lanes(&y, &x);
+        let [psi, t2, bb, t4, t5, t6] = [0, 1, 2, 3, 4, 5].map(|k| f64x4::new(a[k]));
         // `t1_from_psi`, the bend to t3, and `flipped` for the flip.
         let t1 = match config.shoulder {
             Shoulder::Front => psi - beta,
@@ -572,9 +572,9 @@ impl OpwSolver {
             Wrist::NoFlip => (t4, t5, t6),
             Wrist::Flip => (t4 + splat(PI), -t5, t6 - splat(PI)),
         };
-        let angles = [t1, t2, t3, t4, t5, t6].map(f64x4::to_array);
-        lanes.ready = std::array::from_fn(|lane| ready_bits & (1 << lane) != 0);
-        lanes.t = std::array::from_fn(|lane| angles.map(|axis| axis[lane]));
+        // Axis-major, as computed: `finish_lane` reads a lane's six values across the rows.
+        lanes.t = [t1.to_array(), t2.to_array(), t3.to_array(), t4.to_array(), t5.to_array(), t6.to_array()];
+        lanes.ready = [0, 1, 2, 3].map(|lane| ready_bits & (1 << lane) != 0);
     }
 
     /// The solution of lane `lane` of `lanes` (prepared by [`Self::prepare_lanes`]) nearest
@@ -587,21 +587,39 @@ impl OpwSolver {
         seed: &[f64; 6],
         tracking: bool,
     ) -> Result<IkSolution, IkFailure> {
-        if !lanes.ready[lane] {
-            return self.solve_opw(&lanes.targets[lane], lanes.config, seed, tracking);
-        }
-        let t = &lanes.t[lane];
-        let q = if tracking {
-            self.to_joints_tracking(t, seed)?
-        } else {
-            self.to_joints(t, seed)?
-        };
-        // A ready lane is off every singularity (see `prepare_lanes`).
+        let mut q = [0.0; 6];
+        let singularity = self.finish_lane_into(lanes, lane, seed, tracking, &mut q)?;
         Ok(IkSolution {
             q,
             config: lanes.config,
-            singularity: Singularity::default(),
+            singularity,
         })
+    }
+
+    /// [`Self::finish_lane`] with the joint values written to `q` (left unspecified on an
+    /// error): the caller's buffer instead of a returned solution to copy from.
+    #[inline]
+    pub fn finish_lane_into(
+        &self,
+        lanes: &OpwLanes,
+        lane: usize,
+        seed: &[f64; 6],
+        tracking: bool,
+        q: &mut [f64; 6],
+    ) -> Result<Singularity, IkFailure> {
+        if !lanes.ready[lane] {
+            let sol = self.solve_opw(&lanes.targets[lane], lanes.config, seed, tracking)?;
+            *q = sol.q;
+            return Ok(sol.singularity);
+        }
+        let t = lanes.t.map(|axis| axis[lane]);
+        *q = if tracking {
+            self.to_joints_tracking(&t, seed)?
+        } else {
+            self.to_joints(&t, seed)?
+        };
+        // A ready lane is off every singularity (see `prepare_lanes`).
+        Ok(Singularity::default())
     }
 
     #[inline]
@@ -769,8 +787,38 @@ impl OpwSolver {
     }
 
     /// OPW angles to URDF joint values on the turn nearest to `seed`, which must be within limits.
+    /// The common case first, without branches: every axis within [`NO_TURN_BELOW_RAD`] of its
+    /// seed (no turn to choose, `nearest_turn`'s first branch) and within its limits; otherwise
+    /// [`Self::to_joints_tracking_axes`], which finds the failure or the turns.
     #[inline]
     fn to_joints_tracking(&self, t: &[f64; 6], seed: &[f64; 6]) -> Result<[f64; 6], IkFailure> {
+        let mut q = [0.0; 6];
+        let mut common = true;
+        for i in 0..6 {
+            let raw = self.sign[i] * (t[i] - self.offset[i]);
+            let d = seed[i] - raw;
+            // `nearest_turn` within half a turn: q + 2π (±0), the same bits.
+            let v = raw + TWO_PI * 0.0f64.copysign(d);
+            let (lower, upper) = (self.lower[i], self.upper[i]);
+            common &= (d.abs() < NO_TURN_BELOW_RAD) & (v >= lower - LIMIT_TOL) & (v <= upper + LIMIT_TOL);
+            // `clamp`'s result where the limits hold (v not NaN then), written as selects.
+            q[i] = if v < lower {
+                lower
+            } else if v > upper {
+                upper
+            } else {
+                v
+            };
+        }
+        if common {
+            return Ok(q);
+        }
+        self.to_joints_tracking_axes(t, seed)
+    }
+
+    /// [`Self::to_joints_tracking`] axis by axis: the first axis past its limit fails.
+    #[inline(never)]
+    fn to_joints_tracking_axes(&self, t: &[f64; 6], seed: &[f64; 6]) -> Result<[f64; 6], IkFailure> {
         let mut q = [0.0; 6];
         for i in 0..6 {
             let v = nearest_turn(self.sign[i] * (t[i] - self.offset[i]), seed[i]);
@@ -910,8 +958,9 @@ pub struct OpwLanes {
     /// The OPW flange poses in the OPW base (see [`OpwSolver::base_in_opw_base`]).
     pub targets: [Pose; OPW_LANES],
     config: Config,
-    /// The OPW angles of each lane, the configuration's wrist applied, where `ready`.
-    t: [[f64; 6]; OPW_LANES],
+    /// The OPW angles of each lane (axis-major: `t[axis][lane]`), the configuration's wrist
+    /// applied, where `ready`.
+    t: [[f64; OPW_LANES]; 6],
     /// Lanes on the common geometry; the others take the scalar path.
     ready: [bool; OPW_LANES],
 }
@@ -921,7 +970,7 @@ impl Default for OpwLanes {
         OpwLanes {
             targets: [Pose::IDENTITY; OPW_LANES],
             config: Config::DEFAULT,
-            t: [[0.0; 6]; OPW_LANES],
+            t: [[0.0; OPW_LANES]; 6],
             ready: [false; OPW_LANES],
         }
     }
@@ -951,22 +1000,31 @@ fn lane_values(targets: &[Pose; OPW_LANES], value: impl Fn(&Pose) -> f64) -> f64
 /// for AVX where the CPU has it: four lanes an instruction, against the two of `wide`'s
 /// SSE2 build), then libm's within [`HALF_TURN_BAND`] of ±pi as in `atan2_six`.
 #[inline]
-fn atan2_lanes(y: [[f64; OPW_LANES]; 6], x: [[f64; OPW_LANES]; 6]) -> [[f64; OPW_LANES]; 6] {
+fn atan2_lanes(y: &[[f64; OPW_LANES]; 6], x: &[[f64; OPW_LANES]; 6]) -> [[f64; OPW_LANES]; 6] {
     let mut t = [[0.0; OPW_LANES]; 6];
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX, just checked.
-        unsafe { atan2_vcl_avx(&y, &x, &mut t) };
+        unsafe { atan2_vcl_avx(y, x, &mut t) };
     } else {
-        atan2_vcl_all(&y, &x, &mut t);
+        atan2_vcl_all(y, x, &mut t);
     }
     #[cfg(not(target_arch = "x86_64"))]
-    atan2_vcl_all(&y, &x, &mut t);
+    atan2_vcl_all(y, x, &mut t);
     let band = PI - HALF_TURN_BAND;
-    for a in 0..6 {
-        for l in 0..OPW_LANES {
-            if t[a][l].abs() > band {
-                t[a][l] = atan2(y[a][l], x[a][l]);
+    // The rows' masks ORed first (NaN compares false, as in the loop): one test in the common
+    // case instead of 24.
+    let near_half_turn = t
+        .iter()
+        .fold(f64x4::splat(0.0).simd_gt(f64x4::splat(1.0)), |m, row| {
+            m | f64x4::new(*row).abs().simd_gt(f64x4::splat(band))
+        });
+    if near_half_turn.any() {
+        for a in 0..6 {
+            for l in 0..OPW_LANES {
+                if t[a][l].abs() > band {
+                    t[a][l] = atan2(y[a][l], x[a][l]);
+                }
             }
         }
     }
@@ -1285,7 +1343,7 @@ mod tests {
         for chunk in pairs.chunks_exact(24) {
             let y: [[f64; OPW_LANES]; 6] = std::array::from_fn(|a| std::array::from_fn(|l| chunk[4 * a + l].0));
             let x: [[f64; OPW_LANES]; 6] = std::array::from_fn(|a| std::array::from_fn(|l| chunk[4 * a + l].1));
-            let got = atan2_lanes(y, x);
+            let got = atan2_lanes(&y, &x);
             for a in 0..6 {
                 let yw = f64x4::new(y[a]);
                 let want_4 = yw.atan2(f64x4::new(x[a])).to_array();

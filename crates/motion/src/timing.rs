@@ -1288,8 +1288,8 @@ impl<'a> MotionPlanner<'a> {
     ) -> Result<ps_kinematics::Singularity, PathFailure> {
         let tcp_in_wobj = &self.grid_tcp_in_wobj[j];
         let s = self.grid_s[j];
-        let result = match (targets.opw, <&[f64; 6]>::try_from(seed)) {
-            (Some(opw), Ok(seed6)) if q.len() == 6 && LANES_GIVE_SCALAR_BITS => {
+        let result = match (targets.opw, <&[f64; 6]>::try_from(seed), <&mut [f64; 6]>::try_from(&mut *q)) {
+            (Some(opw), Ok(seed6), Ok(q6)) if LANES_GIVE_SCALAR_BITS => {
                 // Node j and the next ones share the configuration: their geometry in lanes,
                 // each node's turn choice from its seed in order (the same bits as solve_opw).
                 let lane = match j.checked_sub(targets.lanes_first) {
@@ -1304,14 +1304,11 @@ impl<'a> MotionPlanner<'a> {
                         0
                     }
                 };
-                opw.finish_lane(&targets.lanes, lane, seed6, tracking).map(|sol| {
-                    q.copy_from_slice(&sol.q);
-                    sol.singularity
-                })
+                opw.finish_lane_into(&targets.lanes, lane, seed6, tracking, q6)
             }
             // A seed or output of the wrong length: solve_near says so.
-            (Some(_), _) => return self.solve_pose(targets.wobj_in_base, tcp_in_wobj, s, j, seed, tracking, q),
-            (None, _) => {
+            (Some(_), _, _) => return self.solve_pose(targets.wobj_in_base, tcp_in_wobj, s, j, seed, tracking, q),
+            (None, _, _) => {
                 let target = targets.at(tcp_in_wobj);
                 self.ik.solve_near(&target, self.options.config, seed, tracking, q)
             }
@@ -1369,16 +1366,17 @@ impl<'a> MotionPlanner<'a> {
         let m = ws.grid_s.len();
         ws.grid_q.resize(m * dof, 0.0);
         ws.tmp.clear();
-        ws.tmp.resize(2 * dof, 0.0);
-        let (seed, q) = ws.tmp.split_at_mut(dof);
+        ws.tmp.resize(dof, 0.0);
+        let first_seed = &mut ws.tmp[..];
         let mut targets = NodeTargets::new(self.ik, wobj_in_base, &self.flange_in_tcp);
         if let Some(start) = &self.start_seed {
-            seed.copy_from_slice(start);
+            first_seed.copy_from_slice(start);
         }
         for j in 0..m {
-            if j > 0 {
-                seed.copy_from_slice(&ws.grid_q[(j - 1) * dof..j * dof]);
-            }
+            // Node j's row, solved in place; its seed is the previous row (no copies).
+            let (done, rest) = ws.grid_q.split_at_mut(j * dof);
+            let q = &mut rest[..dof];
+            let seed: &[f64] = if j > 0 { &done[(j - 1) * dof..] } else { first_seed };
             if let (0, Some(start)) = (j, &self.path.start_joints_rad) {
                 // A path starting at an absolute joint target starts at its joint values.
                 if start.len() != dof {
@@ -1389,14 +1387,14 @@ impl<'a> MotionPlanner<'a> {
                         ),
                     });
                 }
-                ws.grid_q[..dof].copy_from_slice(start);
+                q.copy_from_slice(start);
                 continue;
             }
             if let Some(&Some((a, b))) = self.joint_nodes.get(j) {
                 // A joint move: the end's IK once (nearest the start), or the absolute joint
                 // target's values, then straight in joint space; singular poses on the way do
                 // not matter.
-                let q_a = &ws.grid_q[a * dof..(a + 1) * dof];
+                let q_a = &done[a * dof..(a + 1) * dof];
                 if j == a + 1 {
                     ws.joint_end.resize(dof, 0.0);
                     match self.path.absolute_joint_end_at(0.5 * (ws.grid_s[a] + ws.grid_s[b])) {
@@ -1413,7 +1411,6 @@ impl<'a> MotionPlanner<'a> {
                 }
                 let frac = (ws.grid_s[j] - ws.grid_s[a]) / (ws.grid_s[b] - ws.grid_s[a]);
                 crate::joint_move::interpolate(q_a, &ws.joint_end, frac, q);
-                ws.grid_q[j * dof..(j + 1) * dof].copy_from_slice(q);
                 continue;
             }
             let sing = self.solve_node(&mut targets, j, seed, j > 0, q)?;
@@ -1437,7 +1434,6 @@ impl<'a> MotionPlanner<'a> {
                     }
                 }
             }
-            ws.grid_q[j * dof..(j + 1) * dof].copy_from_slice(q);
         }
         // Path derivatives within each stop-to-stop stretch (the path may kink at stops).
         ws.grid_dq.resize(m * dof, 0.0);
