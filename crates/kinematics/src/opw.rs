@@ -1246,6 +1246,53 @@ mod tests {
     use super::*;
     use ps_model::math::ulps;
 
+    /// `to_joints_tracking`'s branch-free common case gives the axis-by-axis loop's result (the
+    /// joint values' bits, or the same failure with the same axis and value) at random angles and
+    /// seeds: near the seed, a turn away, past a limit, on a limit to within `LIMIT_TOL`, signed
+    /// zeros, ±pi, near the no-turn threshold and NaN.
+    #[test]
+    fn tracking_common_case_is_the_axis_loop_to_the_bit() {
+        use crate::sampling::seeded_rng;
+        use rand::Rng;
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf");
+        let robot = ps_model::urdf::load_urdf(&path, &ps_model::urdf::UrdfOptions::default()).unwrap();
+        let s = OpwSolver::from_robot(&robot).unwrap();
+        let mut rng = seeded_rng(5);
+        let (mut common, mut failures) = (0, 0);
+        for n in 0..300_000 {
+            let mut seed = [0.0; 6];
+            let mut t = [0.0; 6];
+            for i in 0..6 {
+                let (lo, hi) = (s.lower[i], s.upper[i]);
+                seed[i] = rng.random_range(lo..hi);
+                // q near the seed mostly; else a turn away, near a limit, beyond one, special.
+                let q = match rng.random_range(0..12) {
+                    0 => seed[i] + rng.random_range(-8.0..8.0),
+                    1 => [lo, hi][rng.random_range(0..2)] + rng.random_range(-2e-12..2e-12),
+                    2 => seed[i] + [3.0, -3.0, PI, -PI][rng.random_range(0..4)] * (1.0 + rng.random_range(-1e-15..1e-15)),
+                    3 => [0.0, -0.0, PI, -PI, hi + 0.1, lo - 0.1][rng.random_range(0..6)],
+                    4 if n % 97 == 0 => f64::NAN,
+                    _ => seed[i] + rng.random_range(-0.05..0.05),
+                };
+                t[i] = s.sign[i] * q + s.offset[i];
+            }
+            let fast = s.to_joints_tracking(&t, &seed);
+            let reference = s.to_joints_tracking_axes(&t, &seed);
+            match (fast, reference) {
+                (Ok(a), Ok(b)) => assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{t:?} {seed:?}"),
+                (Err(a), Err(b)) => {
+                    failures += 1;
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "{t:?} {seed:?}")
+                }
+                (a, b) => panic!("{a:?} against {b:?} at {t:?} {seed:?}"),
+            }
+            let d_ok = (0..6).all(|i| (seed[i] - s.sign[i] * (t[i] - s.offset[i])).abs() < NO_TURN_BELOW_RAD);
+            common += d_ok as usize;
+        }
+        // Both paths were exercised.
+        assert!(common > 10_000 && failures > 10_000, "{common} {failures}");
+    }
+
     #[test]
     fn round_turns_is_round_to_the_bit() {
         let mut values = vec![
