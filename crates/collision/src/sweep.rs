@@ -153,8 +153,10 @@ impl CollisionModel {
         }
         let mut k = from;
         let mut retry_at_k = false;
+        // The first sample not proven clear for every item (the least `clear_until`, or n),
+        // kept up to date by the items' loop below.
+        let mut until = data.sweep.clear_until.iter().copied().min().unwrap_or(n);
         while k < n {
-            let until = data.sweep.clear_until.iter().copied().min().unwrap_or(n);
             if until > k {
                 k = until;
                 continue;
@@ -176,9 +178,11 @@ impl CollisionModel {
             let mut covered = true;
             // The shortest new certificate of an expired item, from the anchor on (samples).
             let mut radius = usize::MAX;
+            let mut least = n;
             for p in 0..data.sweep.items.len() {
                 let expired = data.sweep.clear_until[p] <= k;
                 if !expired && data.sweep.clear_until[p] > reach {
+                    least = least.min(data.sweep.clear_until[p]);
                     continue;
                 }
                 let (back, ahead) = (
@@ -203,7 +207,9 @@ impl CollisionModel {
                 } else if expired {
                     covered = false;
                 }
+                least = least.min(data.sweep.clear_until[p]);
             }
+            until = least;
             if covered {
                 retry_at_k = false;
                 // The next anchor about as far ahead as this one's certificates reached, a little
@@ -322,24 +328,23 @@ impl SweepData {
     /// Item `p`'s motion margin (m) between samples `from <= to`: its lever arms times the
     /// joints' travel. The travel sums rounded steps; their rounding (below 1e-12 rad over a
     /// path) is far inside [`MARGIN_SLACK_M`].
-    #[inline]
+    #[inline(always)]
     fn travel_margin(&self, p: usize, from: usize, to: usize) -> f64 {
         let d = self.dof;
-        let lever = &self.levers[p * d..(p + 1) * d];
-        let (at_from, at_to) = (
+        // Six joints (every bundled robot): rows of known length, the sum unrolled; the same
+        // operations in the same order as the general loop.
+        if d == SIX_JOINTS {
+            let (levers, _) = self.levers.as_chunks::<SIX_JOINTS>();
+            let (rows, _) = self.travel.as_chunks::<SIX_JOINTS>();
+            if let (Some(lever), Some(at_from), Some(at_to)) = (levers.get(p), rows.get(from), rows.get(to)) {
+                return lever_sum(lever, at_from, at_to);
+            }
+        }
+        lever_sum(
+            &self.levers[p * d..(p + 1) * d],
             &self.travel[from * d..(from + 1) * d],
             &self.travel[to * d..(to + 1) * d],
-        );
-        // Six joints (every bundled robot): the row length known, the sum unrolled; the same
-        // operations in the same order as the general loop.
-        if let (Ok(lever), Ok(at_from), Ok(at_to)) = (
-            <&[f64; SIX_JOINTS]>::try_from(lever),
-            <&[f64; SIX_JOINTS]>::try_from(at_from),
-            <&[f64; SIX_JOINTS]>::try_from(at_to),
-        ) {
-            return lever_sum(lever, at_from, at_to);
-        }
-        lever_sum(lever, at_from, at_to)
+        )
     }
 
     /// One past the last sample from `anchor` on whose margin from it stays below `slack`
@@ -347,12 +352,30 @@ impl SweepData {
     /// grows about linearly, so a guess from its growth so far is near), then bisecting.
     #[inline]
     fn clear_end(&self, p: usize, anchor: usize, slack: f64, guess: usize) -> usize {
+        let d = self.dof;
+        // Six joints: the item's levers and the anchor's row looked up once, each probe reads
+        // one row (the margin's operations in `travel_margin`'s order: the same bits).
+        let (rows, _) = self.travel.as_chunks::<SIX_JOINTS>();
+        if let (Ok(lever), Some(at_anchor)) = (
+            <&[f64; SIX_JOINTS]>::try_from(&self.levers[p * d..(p + 1) * d]),
+            rows.get(anchor),
+        ) {
+            if rows.len() == self.samples {
+                return self.clear_end_by(anchor, guess, |to| lever_sum(lever, at_anchor, &rows[to]) < slack);
+            }
+        }
+        self.clear_end_by(anchor, guess, |to| self.travel_margin(p, anchor, to) < slack)
+    }
+
+    /// [`Self::clear_end`]'s search with `clear(to)` the test `margin(anchor, to) < slack`.
+    #[inline(always)]
+    fn clear_end_by(&self, anchor: usize, guess: usize, clear: impl Fn(usize) -> bool) -> usize {
         // Invariant: margin(anchor, lo) < slack; every sample at or past hi fails.
         let (mut lo, mut hi) = (anchor, self.samples);
         let first = guess - guess / 8;
         let mut step = first.max(1);
         while lo + step < hi {
-            if self.travel_margin(p, anchor, lo + step) < slack {
+            if clear(lo + step) {
                 lo += step;
                 step = if lo - anchor == first {
                     (guess / 8).max(1)
@@ -367,7 +390,7 @@ impl SweepData {
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
             // A select rather than a branch: the bisection's outcomes are unpredictable.
-            let clear = self.travel_margin(p, anchor, mid) < slack;
+            let clear = clear(mid);
             (lo, hi) = if clear { (mid, hi) } else { (lo, mid) };
         }
         lo + 1
@@ -426,7 +449,14 @@ pub(crate) fn box_distance_bound(
     }
     for i in 0..3 {
         for j in 0..3 {
-            let axis = nalgebra::Vector3::<f64>::ith(i, 1.0).cross(&r.column(j).into_owned());
+            // e_i × r_j written out: `cross`'s components, its products by 0 and 1 done (equal
+            // but for the sign of a zero, which only meets `abs` and sums with other terms).
+            let (c0, c1, c2) = (r[(0, j)], r[(1, j)], r[(2, j)]);
+            let axis = match i {
+                0 => nalgebra::Vector3::new(0.0, -c2, c1),
+                1 => nalgebra::Vector3::new(c2, 0.0, -c0),
+                _ => nalgebra::Vector3::new(-c1, c0, 0.0),
+            };
             let length = axis.norm();
             // Nearly parallel edges: the face axes bound that direction already.
             if length < EDGE_AXIS_MIN {
@@ -456,4 +486,115 @@ fn shapes_distance(a: &[PlacedShape], a_frame: &Pose, b: &[PlacedShape], b_frame
         }
     }
     least
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Vector3};
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    /// `box_distance_bound` before its cross-edge axes were written out: `e_i × r_j` by
+    /// nalgebra's `cross`.
+    fn box_distance_bound_by_cross(a: &Obb, a_world: &Pose, b: &Obb, b_world: &Pose) -> f64 {
+        let d = b_world.translation - a_world.translation;
+        let spheres = d.norm() - a.bounding_radius() - b.bounding_radius();
+        let r = a_world.rotation.transpose() * b_world.rotation;
+        let t = a_world.rotation.transpose() * d;
+        let (ha, hb) = (&a.half_extents, &b.half_extents);
+        let abs_r = r.abs();
+        let mut gap = spheres;
+        for i in 0..3 {
+            let extent = ha[i] + hb[0] * abs_r[(i, 0)] + hb[1] * abs_r[(i, 1)] + hb[2] * abs_r[(i, 2)];
+            gap = gap.max(t[i].abs() - extent);
+        }
+        for j in 0..3 {
+            let along = t[0] * r[(0, j)] + t[1] * r[(1, j)] + t[2] * r[(2, j)];
+            let extent = ha[0] * abs_r[(0, j)] + ha[1] * abs_r[(1, j)] + ha[2] * abs_r[(2, j)] + hb[j];
+            gap = gap.max(along.abs() - extent);
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                let axis = Vector3::<f64>::ith(i, 1.0).cross(&r.column(j).into_owned());
+                let length = axis.norm();
+                if length < EDGE_AXIS_MIN {
+                    continue;
+                }
+                let extent_a = ha[0] * axis[0].abs() + ha[1] * axis[1].abs() + ha[2] * axis[2].abs();
+                let extent_b: f64 = (0..3).map(|l| hb[l] * axis.dot(&r.column(l)).abs()).sum();
+                gap = gap.max((axis.dot(&t).abs() - extent_a - extent_b) / length);
+            }
+        }
+        gap
+    }
+
+    fn random_rotation(rng: &mut SmallRng) -> Matrix3<f64> {
+        match rng.random_range(0..4) {
+            // Axis-aligned (entries exactly 0 and ±1: where the signs of zeros differ).
+            0 => Matrix3::identity(),
+            1 => Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+            // About one axis (parallel edges), or any.
+            2 => ps_model::math::axis_angle_matrix(&Vector3::z(), rng.random_range(-3.2..3.2)),
+            _ => ps_model::math::rpy_to_matrix(std::array::from_fn(|_| rng.random_range(-3.2..3.2))),
+        }
+    }
+
+    /// The written-out cross-edge axes give the bound `cross` gave, to the bit, on random boxes
+    /// (axis-aligned, turned about one axis, any), apart, near and overlapping.
+    #[test]
+    fn box_bound_is_the_cross_product_form_to_the_bit() {
+        let mut rng = SmallRng::seed_from_u64(21);
+        let mut edges = 0;
+        for _ in 0..100_000 {
+            let obb = |rng: &mut SmallRng| Obb {
+                box_in_body: Pose::IDENTITY,
+                half_extents: Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)),
+            };
+            let (a, b) = (obb(&mut rng), obb(&mut rng));
+            let a_world = Pose::new(random_rotation(&mut rng), Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)));
+            let b_world = Pose::new(random_rotation(&mut rng), Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)));
+            let want = box_distance_bound_by_cross(&a, &a_world, &b, &b_world);
+            // No early exits: every axis tested.
+            let got = box_distance_bound(&a, &a_world, &b, &b_world, f64::INFINITY, f64::INFINITY);
+            assert_eq!(got.to_bits(), want.to_bits(), "{got} {want}");
+            edges += (want > box_distance_bound(&a, &a_world, &b, &b_world, f64::INFINITY, f64::NEG_INFINITY)) as usize;
+        }
+        // The edge axes decided some cases.
+        assert!(edges > 100, "{edges}");
+    }
+
+    /// `clear_end` with six joints (rows looked up once) finds what the general margin's search
+    /// and a scan sample by sample find, on random travel tables, levers, slacks and guesses.
+    #[test]
+    fn six_joint_clear_end_is_the_margin_search() {
+        let mut rng = SmallRng::seed_from_u64(22);
+        for _ in 0..2_000 {
+            let (dof, samples, items) = (SIX_JOINTS, rng.random_range(2..300), 3);
+            let mut travel = vec![0.0; samples * dof];
+            for k in 1..samples {
+                for j in 0..dof {
+                    let step = if rng.random_bool(0.2) { 0.0 } else { rng.random_range(0.0..0.01) };
+                    travel[k * dof + j] = travel[(k - 1) * dof + j] + step;
+                }
+            }
+            let sweep = SweepData {
+                levers: (0..items * dof).map(|_| rng.random_range(0.0..1.5)).collect(),
+                travel,
+                dof,
+                samples,
+                ..SweepData::default()
+            };
+            let p = rng.random_range(0..items);
+            let anchor = rng.random_range(0..samples);
+            let slack = rng.random_range(1e-6..0.2);
+            let guess = rng.random_range(0..samples + 10);
+            let general = sweep.clear_end_by(anchor, guess, |to| sweep.travel_margin(p, anchor, to) < slack);
+            let scan = (anchor..samples)
+                .take_while(|&to| sweep.travel_margin(p, anchor, to) < slack)
+                .last()
+                .map_or(anchor, |to| to + 1);
+            assert_eq!(sweep.clear_end(p, anchor, slack, guess), general);
+            assert_eq!(general, scan);
+        }
+    }
 }
