@@ -612,9 +612,15 @@ impl OpwSolver {
             *q = sol.q;
             return Ok(sol.singularity);
         }
+        if tracking {
+            if let Some(common) = self.tracking_common_case(|axis| lanes.t[axis][lane], seed) {
+                *q = common;
+                return Ok(Singularity::default());
+            }
+        }
         let t = lanes.t.map(|axis| axis[lane]);
         *q = if tracking {
-            self.to_joints_tracking(&t, seed)?
+            self.to_joints_tracking_axes(&t, seed)?
         } else {
             self.to_joints(&t, seed)?
         };
@@ -792,10 +798,21 @@ impl OpwSolver {
     /// [`Self::to_joints_tracking_axes`], which finds the failure or the turns.
     #[inline]
     fn to_joints_tracking(&self, t: &[f64; 6], seed: &[f64; 6]) -> Result<[f64; 6], IkFailure> {
+        match self.tracking_common_case(|i| t[i], seed) {
+            Some(q) => Ok(q),
+            None => self.to_joints_tracking_axes(t, seed),
+        }
+    }
+
+    /// [`Self::to_joints_tracking`]'s common case, the OPW angles `t(axis)`; None off it. (A
+    /// lane's angles are read in place: copied into an array first, they were loaded back in
+    /// pairs before the copies had landed, a stall.)
+    #[inline(always)]
+    fn tracking_common_case(&self, t: impl Fn(usize) -> f64, seed: &[f64; 6]) -> Option<[f64; 6]> {
         let mut q = [0.0; 6];
         let mut common = true;
         for i in 0..6 {
-            let raw = self.sign[i] * (t[i] - self.offset[i]);
+            let raw = self.sign[i] * (t(i) - self.offset[i]);
             let d = seed[i] - raw;
             // `nearest_turn` within half a turn: q + 2π (±0), the same bits.
             let v = raw + TWO_PI * 0.0f64.copysign(d);
@@ -810,10 +827,7 @@ impl OpwSolver {
                 v
             };
         }
-        if common {
-            return Ok(q);
-        }
-        self.to_joints_tracking_axes(t, seed)
+        common.then_some(q)
     }
 
     /// [`Self::to_joints_tracking`] axis by axis: the first axis past its limit fails.
