@@ -551,8 +551,14 @@ mod tests {
                 half_extents: Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)),
             };
             let (a, b) = (obb(&mut rng), obb(&mut rng));
-            let a_world = Pose::new(random_rotation(&mut rng), Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)));
-            let b_world = Pose::new(random_rotation(&mut rng), Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)));
+            let a_world = Pose::new(
+                random_rotation(&mut rng),
+                Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)),
+            );
+            let b_world = Pose::new(
+                random_rotation(&mut rng),
+                Vector3::from_fn(|_, _| rng.random_range(-1.0..1.0)),
+            );
             let want = box_distance_bound_by_cross(&a, &a_world, &b, &b_world);
             // No early exits: every axis tested.
             let got = box_distance_bound(&a, &a_world, &b, &b_world, f64::INFINITY, f64::INFINITY);
@@ -573,7 +579,11 @@ mod tests {
             let mut travel = vec![0.0; samples * dof];
             for k in 1..samples {
                 for j in 0..dof {
-                    let step = if rng.random_bool(0.2) { 0.0 } else { rng.random_range(0.0..0.01) };
+                    let step = if rng.random_bool(0.2) {
+                        0.0
+                    } else {
+                        rng.random_range(0.0..0.01)
+                    };
                     travel[k * dof + j] = travel[(k - 1) * dof + j] + step;
                 }
             }

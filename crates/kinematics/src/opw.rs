@@ -557,8 +557,22 @@ impl OpwSolver {
             return;
         }
         // Array literals, not `.map(f64x4::to_array)`: the maps went through memcpy.
-        let y = [cy.to_array(), y2.to_array(), sin_bb.to_array(), w12.to_array(), sin5.to_array(), w21.to_array()];
-        let x = [cx.to_array(), x2.to_array(), cos_b.to_array(), w02.to_array(), m.to_array(), (-w20).to_array()];
+        let y = [
+            cy.to_array(),
+            y2.to_array(),
+            sin_bb.to_array(),
+            w12.to_array(),
+            sin5.to_array(),
+            w21.to_array(),
+        ];
+        let x = [
+            cx.to_array(),
+            x2.to_array(),
+            cos_b.to_array(),
+            w02.to_array(),
+            m.to_array(),
+            (-w20).to_array(),
+        ];
         let a = atan2_lanes(&y, &x);
         let [psi, t2, bb, t4, t5, t6] = [0, 1, 2, 3, 4, 5].map(|k| f64x4::new(a[k]));
         // `t1_from_psi`, the bend to t3, and `flipped` for the flip.
@@ -573,7 +587,14 @@ impl OpwSolver {
             Wrist::Flip => (t4 + splat(PI), -t5, t6 - splat(PI)),
         };
         // Axis-major, as computed: `finish_lane` reads a lane's six values across the rows.
-        lanes.t = [t1.to_array(), t2.to_array(), t3.to_array(), t4.to_array(), t5.to_array(), t6.to_array()];
+        lanes.t = [
+            t1.to_array(),
+            t2.to_array(),
+            t3.to_array(),
+            t4.to_array(),
+            t5.to_array(),
+            t6.to_array(),
+        ];
         lanes.ready = [0, 1, 2, 3].map(|lane| ready_bits & (1 << lane) != 0);
     }
 
@@ -1028,11 +1049,9 @@ fn atan2_lanes(y: &[[f64; OPW_LANES]; 6], x: &[[f64; OPW_LANES]; 6]) -> [[f64; O
     let band = PI - HALF_TURN_BAND;
     // The rows' masks ORed first (NaN compares false, as in the loop): one test in the common
     // case instead of 24.
-    let near_half_turn = t
-        .iter()
-        .fold(f64x4::splat(0.0).simd_gt(f64x4::splat(1.0)), |m, row| {
-            m | f64x4::new(*row).abs().simd_gt(f64x4::splat(band))
-        });
+    let near_half_turn = t.iter().fold(f64x4::splat(0.0).simd_gt(f64x4::splat(1.0)), |m, row| {
+        m | f64x4::new(*row).abs().simd_gt(f64x4::splat(band))
+    });
     if near_half_turn.any() {
         for a in 0..6 {
             for l in 0..OPW_LANES {
@@ -1283,7 +1302,9 @@ mod tests {
                 let q = match rng.random_range(0..12) {
                     0 => seed[i] + rng.random_range(-8.0..8.0),
                     1 => [lo, hi][rng.random_range(0..2)] + rng.random_range(-2e-12..2e-12),
-                    2 => seed[i] + [3.0, -3.0, PI, -PI][rng.random_range(0..4)] * (1.0 + rng.random_range(-1e-15..1e-15)),
+                    2 => {
+                        seed[i] + [3.0, -3.0, PI, -PI][rng.random_range(0..4)] * (1.0 + rng.random_range(-1e-15..1e-15))
+                    }
                     3 => [0.0, -0.0, PI, -PI, hi + 0.1, lo - 0.1][rng.random_range(0..6)],
                     4 if n % 97 == 0 => f64::NAN,
                     _ => seed[i] + rng.random_range(-0.05..0.05),

@@ -1288,7 +1288,11 @@ impl<'a> MotionPlanner<'a> {
     ) -> Result<ps_kinematics::Singularity, PathFailure> {
         let tcp_in_wobj = &self.grid_tcp_in_wobj[j];
         let s = self.grid_s[j];
-        let result = match (targets.opw, <&[f64; 6]>::try_from(seed), <&mut [f64; 6]>::try_from(&mut *q)) {
+        let result = match (
+            targets.opw,
+            <&[f64; 6]>::try_from(seed),
+            <&mut [f64; 6]>::try_from(&mut *q),
+        ) {
             (Some(opw), Ok(seed6), Ok(q6)) if LANES_GIVE_SCALAR_BITS => {
                 // Node j and the next ones share the configuration: their geometry in lanes,
                 // each node's turn choice from its seed in order (the same bits as solve_opw).
