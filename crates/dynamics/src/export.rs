@@ -47,7 +47,7 @@ pub fn write_energy_fields<W: Write>(
     for v in values {
         use std::fmt::Write as _;
         buf.clear();
-        let _ = write!(buf, "{}", ps_model::decimal::Shortest(*v));
+        let _ = write!(buf, "{v}");
         w.write_field(&buf)?;
     }
     Ok(())

@@ -1,12 +1,12 @@
-//! Fast formatting of `f64` with the bytes of `std`'s `{}` and `{:.N}`.
+//! Fast fixed-point formatting of `f64` with the bytes of `std`'s `{:.N}`.
 //!
-//! A scan writes millions of numbers: every row's coordinates in the shortest form that reads
-//! back to the same `f64` (`{}`), and rounded to a few decimals in the rejected rows' path
-//! positions and the report's JSON (`{:.N}`). `std` formats each through Grisu with a Dragon
-//! big-number fallback (about 2,000 instructions for `{:.4}`). [`Shortest`] takes the digits
-//! from Ryū (the `ryu` crate, already serde_json's) and [`Fixed`] rounds the scaled value in
-//! floating point, each falling back to `std` where its text could differ, so the text is
-//! `std`'s byte for byte (tested against `std` on random and edge-case values).
+//! A scan writes millions of numbers rounded to a few decimals (the rejected rows' path
+//! positions, the report's JSON). `std` formats each through Grisu with a Dragon big-number
+//! fallback (about 2,000 instructions for `{:.4}`); [`Fixed`] rounds the scaled value in
+//! floating point instead and falls back to `std` where that could round differently, so the
+//! text is `std`'s byte for byte (tested against `std` on random, tie and edge-case values).
+//! (The shortest form `{}` is left to `std`: Ryū's digits were no cheaper on a scan's short
+//! coordinates, and differ from std's at ties of 16 or more digits.)
 
 use std::fmt;
 
@@ -44,46 +44,6 @@ impl fmt::Display for Fixed {
         }
         fmt::Display::fmt(&self.0, f)
     }
-}
-
-/// `f64` shown as `format!("{}", x)` shows it (the shortest digits that read back to `x`, never
-/// an exponent), from Ryū's digits. With a precision, width or flag it is `std`'s formatting.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Shortest(pub f64);
-
-impl fmt::Display for Shortest {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let plain = f.precision().is_none()
-            && f.width().is_none()
-            && !f.sign_plus()
-            && !f.alternate()
-            && !f.sign_aware_zero_pad();
-        if plain && self.0.is_finite() {
-            let mut buffer = ryu::Buffer::new();
-            let text = buffer.format_finite(self.0);
-            // Ryū writes an exponent outside [1e-5, 1e16), where std writes every digit; and
-            // "1.0" where std writes "1". Below 17 significant digits the digits themselves are
-            // the same: the shortest that read back, the nearest to the value among them.
-            if !text.contains('e') && significant_digits(text) < MAX_SIGNIFICANT_DIGITS {
-                return f.write_str(text.strip_suffix(".0").unwrap_or(text));
-            }
-        }
-        fmt::Display::fmt(&self.0, f)
-    }
-}
-
-/// Fewest significant digits at which Ryū's text and std's can differ: two candidates of `D`
-/// digits can be equally near the value (both read back, Ryū and std break the tie differently)
-/// only when the value is a multiple of its ulp on that last digit's half, which needs
-/// `ulp > 10^j` at the digit's place `10^j`; as `|x| >= 2^52 ulp`, that makes `D >= 16`. Every
-/// shorter text is the unique shortest-and-nearest both compute; longer ones take std's path.
-const MAX_SIGNIFICANT_DIGITS: usize = 16;
-
-/// Significant digits of a decimal number's text (no exponent): its digits less the leading
-/// zeros (the trailing ".0" of Ryū's integers counted, which only makes the test stricter).
-fn significant_digits(text: &str) -> usize {
-    let digits = text.bytes().filter(u8::is_ascii_digit);
-    digits.skip_while(|&d| d == b'0').count()
 }
 
 /// `|v|` rounded half to even at `decimals` decimals as (integer part, fraction digits as an
@@ -169,51 +129,11 @@ mod tests {
         }
     }
 
-    fn check_shortest(v: f64) {
-        assert_eq!(format!("{}", Shortest(v)), format!("{v}"), "{v:e} ({:#x})", v.to_bits());
-    }
-
-    #[test]
-    fn shortest_gives_std_bytes_on_random_values_of_every_magnitude() {
-        let mut rng = SmallRng::seed_from_u64(9283);
-        for _ in 0..400_000 {
-            let magnitude = 10f64.powf(rng.random_range(-8.0..18.0));
-            check_shortest(magnitude * rng.random_range(-1.0..1.0));
-            // Grid coordinates: short decimals, as a scan's rows hold them.
-            check_shortest(rng.random_range(-3000..3000) as f64 * 0.01);
-            check_shortest(f64::from_bits(rng.random()));
-            // Few fraction bits at large magnitudes: where two texts of 16 digits tie.
-            let few_bits = rng.random_range(0..1u64 << 53) as f64 / (1u64 << rng.random_range(0..12)) as f64;
-            check_shortest(few_bits);
-        }
-        for v in [
-            0.0,
-            -0.0,
-            1.0,
-            -1.0,
-            0.1,
-            1e-5,
-            9.9999e-6,
-            1e15,
-            1e16,
-            123456789012345680.0,
-            f64::MAX,
-        ] {
-            check_shortest(v);
-            check_shortest(-v);
-            assert_eq!(format!("{:.3}|{:8}", Shortest(v), Shortest(v)), format!("{v:.3}|{v:8}"));
-        }
-        for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, 5e-324] {
-            check_shortest(v);
-        }
-    }
-
     #[test]
     fn the_fast_paths_are_taken_for_everyday_values() {
         // Not only correct through the fallback: the usual coordinates take the fast path.
         for v in [0.1234567, -1.7, 512.25, 1e-4, 0.0] {
             assert!(rounded_parts(v, 4).is_some(), "{v}");
-            assert!(!ryu::Buffer::new().format_finite(v).contains('e'), "{v}");
         }
     }
 

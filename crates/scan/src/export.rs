@@ -7,7 +7,6 @@ use crate::scenario::{Rejection, Scenario, Verdict};
 use ps_dynamics::export::{energy_columns, write_energy_fields};
 use ps_dynamics::EnergySummary;
 use ps_kinematics::Config;
-use ps_model::decimal::Shortest;
 use ps_model::io::write_atomically;
 use ps_model::{InputError, Pose};
 use std::io::Write;
@@ -62,27 +61,27 @@ pub fn placement_fields_into(fields: &mut Vec<String>, r: &ScanRow, speed_label:
     let c = &r.candidate;
     let mut f = ReusedFields::new(fields);
     f.push(c.index);
-    f.push_f64(c.position.x);
-    f.push_f64(c.position.y);
-    f.push_f64(c.position.z);
-    f.push_f64(c.yaw_rad.to_degrees());
+    f.push(c.position.x);
+    f.push(c.position.y);
+    f.push(c.position.z);
+    f.push(c.yaw_rad.to_degrees());
     f.push(speed_label);
     match &r.verdict {
         Verdict::Feasible(v) => {
             f.push("feasible");
             f.push("");
             f.push(v.config);
-            f.push_f64(v.energy_j);
+            f.push(v.energy_j);
             for e in &v.energy_axis_j {
-                f.push_f64(*e);
+                f.push(e);
             }
-            f.push_f64(v.peak_power_w);
-            f.push_f64(v.mean_power_w);
-            f.push_f64(v.cycle_time_s);
-            f.push_f64(v.standby_energy_j);
-            f.push_f64(v.wall_energy_j());
+            f.push(v.peak_power_w);
+            f.push(v.mean_power_w);
+            f.push(v.cycle_time_s);
+            f.push(v.standby_energy_j);
+            f.push(v.wall_energy_j());
             f.push_optional(v.utilisation.min_abs_q5_deg);
-            f.push_f64(v.utilisation.joint_speed);
+            f.push(v.utilisation.joint_speed);
             f.push_optional(v.utilisation.torque);
         }
         Verdict::Rejected(rj) => {
@@ -122,15 +121,10 @@ impl<'a> ReusedFields<'a> {
         self.used += 1;
     }
 
-    /// The next field: `v` as `format!("{v}")` writes it, faster ([`Shortest`]).
-    fn push_f64(&mut self, v: f64) {
-        self.push(Shortest(v));
-    }
-
     /// The value, or an empty field for `None`.
     fn push_optional(&mut self, value: Option<f64>) {
         match value {
-            Some(v) => self.push_f64(v),
+            Some(v) => self.push(v),
             None => self.push(""),
         }
     }
@@ -175,21 +169,21 @@ pub fn heatmap_fields(
     robustness: HeatmapRobustness,
 ) {
     let mut f = ReusedFields::new(fields);
-    f.push_f64(position[0]);
-    f.push_f64(position[1]);
-    f.push_f64(position[2]);
-    f.push_f64(yaw_rad.to_degrees());
+    f.push(position[0]);
+    f.push(position[1]);
+    f.push(position[2]);
+    f.push(yaw_rad.to_degrees());
     f.push(speed_label);
-    f.push_f64(energy_j);
-    f.push_f64(energy_j / best_energy_j);
+    f.push(energy_j);
+    f.push(energy_j / best_energy_j);
     match robustness {
         HeatmapRobustness::NoStudy => {}
         HeatmapRobustness::Evaluated {
             energy_mean_j,
             p_near_best,
         } => {
-            f.push_f64(energy_mean_j);
-            f.push_f64(p_near_best);
+            f.push(energy_mean_j);
+            f.push(p_near_best);
         }
         HeatmapRobustness::CertifiedFar => {
             f.push("");
