@@ -127,8 +127,8 @@ fn smoothed_sign(x: f64) -> f64 {
 }
 
 /// [`smoothed_sign`] of every lane: ±1 by the sign alone where all lanes saturate (a moving
-/// axis), else `wide`'s `f64x8::tanh` (Agner Fog's vector class library: `-t / (t + 2)` with
-/// `t = expm1(-2|x|)`, ±1 from |x| > 19.062, `x` itself below 5e-8), within
+/// axis), else [`tanh_lanes`] (`wide`'s `f64x8::tanh`: Agner Fog's vector class library,
+/// `-t / (t + 2)` with `t = expm1(-2|x|)`, ±1 from |x| > 19.062, `x` itself below 5e-8), within
 /// [`SMOOTHED_SIGN_MAX_ULPS`] of libm's `tanh` (its ±1, NaN at NaN). Measured (callgrind, the
 /// 100 mm scan, where 36 % of the axis samples are below saturation, 745,158 libm `tanh` calls
 /// before): `axis_power_lanes` 166 -> 148 M instructions, 488 -> 433 per sample.
@@ -136,10 +136,106 @@ fn smoothed_sign(x: f64) -> f64 {
 fn smoothed_sign_lanes(x: &LaneValues) -> LaneValues {
     let saturated = x.iter().fold(true, |all, x| all & (x.abs() >= TANH_SATURATION));
     if saturated {
-        std::array::from_fn(|l| 1.0f64.copysign(x[l]))
+        let mut one = [1.0f64; LANES];
+        one.iter_mut().zip(x).for_each(|(o, x)| *o = o.copysign(*x));
+        one
     } else {
-        wide::f64x8::new(*x).tanh().to_array()
+        tanh_lanes(x)
     }
+}
+
+/// From this |x| on `wide`'s `tanh` is ±1 (its cut-off: `e^-2x < 2^-54`).
+const WIDE_TANH_ONE_ABOVE: f64 = 19.062;
+/// Below this |x| `wide`'s `tanh` is x.
+const WIDE_TANH_IDENTITY_BELOW: f64 = 5e-8;
+/// Below this argument `wide`'s `exp_m1` is -1 (`e^x < 2^-54`); where every lane is, it returns
+/// -1 for all without computing.
+const WIDE_EXPM1_MINUS_ONE_BELOW: f64 = -37.429;
+/// `ln 2` in two parts for the reduction `x - r ln 2` (fdlibm's split, as `wide` takes it).
+const LN2_HI: f64 = 0.693145751953125;
+const LN2_LO: f64 = 1.428_606_820_309_417_2e-6;
+/// `x + ROUND_MAGIC - ROUND_MAGIC` is `x` rounded to the nearest integer, ties to even, for
+/// |x| < 2^51 (here |x| <= 56): the value `wide`'s `round_ties_even` gives.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+/// `2^52 + 1023`: `(r + POW2_BIAS)`'s bits shifted left by 52 are `2^r` for integral
+/// `r` in [-1022, 1023] (`wide`'s `vm_pow2n`).
+const POW2_BIAS: f64 = 4_503_599_627_370_496.0 + 1023.0;
+/// `1 / k!` for k = 2..13, the Taylor coefficients of `wide`'s `exp_m1`.
+const EXPM1_POLY: [f64; 12] = [
+    1.0 / 2.0,
+    1.0 / 6.0,
+    1.0 / 24.0,
+    1.0 / 120.0,
+    1.0 / 720.0,
+    1.0 / 5040.0,
+    1.0 / 40320.0,
+    1.0 / 362880.0,
+    1.0 / 3628800.0,
+    1.0 / 39916800.0,
+    1.0 / 479001600.0,
+    1.0 / 6227020800.0,
+];
+
+/// `wide` 1.7's `f64x8::tanh`, the same operations in the same order on plain lane arrays, so
+/// that it is inlined into (and compiled for) the AVX-512 and AVX builds of the drive loop: `wide`
+/// picks its instructions when it is compiled (SSE2 on the default target), and its `tanh` ran
+/// out of line in 128-bit halves (callgrind, the 100 mm scan: 72 M instructions). Every product
+/// and sum rounds on its own (`wide`'s `mul_add` is a product then a sum without the `fma`
+/// feature), so these are `wide`'s bits on the default target (tested) and the same bits on
+/// every target (Rust never fuses), within [`SMOOTHED_SIGN_MAX_ULPS`] of libm's `tanh`. Lanes
+/// where |x| > [`WIDE_TANH_ONE_ABOVE`] (±1), below [`WIDE_TANH_IDENTITY_BELOW`] (x) or NaN (NaN)
+/// take those values, as in `wide`, whatever their arithmetic gave.
+#[inline(always)]
+fn tanh_lanes(x: &LaneValues) -> LaneValues {
+    let mut one = [1.0f64; LANES];
+    one.iter_mut().zip(x).for_each(|(o, x)| *o = o.copysign(*x));
+    if x.iter().fold(true, |all, x| all & (x.abs() > WIDE_TANH_ONE_ABOVE)) {
+        return one;
+    }
+    // exp_m1(-2|x|).
+    let mut y = [0.0; LANES];
+    y.iter_mut().zip(x).for_each(|(y, x)| *y = -2.0 * x.abs());
+    let mut t = [-1.0; LANES];
+    if !y.iter().fold(true, |all, y| all & (*y < WIDE_EXPM1_MINUS_ONE_BELOW)) {
+        for (t, y) in t.iter_mut().zip(&y) {
+            let r = (*y * std::f64::consts::LOG2_E + ROUND_MAGIC) - ROUND_MAGIC;
+            let v = (*y - r * LN2_HI) - r * LN2_LO;
+            let z = expm1_polynomial(v);
+            // 2^r; `wide` multiplies by a scale 2^0 = 1 too (exact), which matters only where
+            // r > 1023, never here (y <= 0).
+            let pow2_r = f64::from_bits((r + POW2_BIAS).to_bits() << 52);
+            let e = (z + 1.0) * pow2_r;
+            *t = if r == 0.0 { z } else { e - 1.0 };
+        }
+    }
+    let mut out = [0.0; LANES];
+    for (((o, x), t), one) in out.iter_mut().zip(x).zip(&t).zip(&one) {
+        let sign = x.to_bits() & (1 << 63);
+        let exp_based = f64::from_bits((-t / (t + 2.0)).to_bits() ^ sign);
+        let a = x.abs();
+        // NaN compares false both ways: the arithmetic's NaN.
+        *o = if a > WIDE_TANH_ONE_ABOVE {
+            *one
+        } else if a < WIDE_TANH_IDENTITY_BELOW {
+            *x
+        } else {
+            exp_based
+        };
+    }
+    out
+}
+
+/// `wide`'s `polynomial_13!` of [`EXPM1_POLY`] (Estrin's scheme, x as the linear term, no
+/// constant), each `mul_add` a product then a sum.
+#[inline(always)]
+fn expm1_polynomial(x: f64) -> f64 {
+    let c = &EXPM1_POLY;
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let high = x4 * (x * c[11] + c[10]) + (x2 * (x * c[9] + c[8]) + (x * c[7] + c[6]));
+    let low = x4 * (x2 * (x * c[5] + c[4]) + (x * c[3] + c[2])) + (x2 * (x * c[1] + c[0]) + x);
+    x8 * high + low
 }
 
 /// The most [`smoothed_sign_lanes`] differs from libm's `tanh`, in units in the last place of
@@ -154,10 +250,6 @@ const SMOOTHED_SIGN_MAX_ULPS: u64 = 8;
 /// See [`SMOOTHED_SIGN_MAX_ULPS`].
 #[cfg(test)]
 const SMOOTHED_SIGN_MAX_ULPS_ABOVE: u64 = 4;
-
-/// Below this |x|, `wide`'s `tanh` is x.
-#[cfg(test)]
-const WIDE_TANH_IDENTITY_BELOW: f64 = 5e-8;
 
 /// [`PowerModel::axis_power_lanes`]' loop over the axes (one drive per joint, lengths checked),
 /// compiled for AVX: the lanes' arithmetic in 256-bit registers, each operation rounding as SSE2's
@@ -210,28 +302,35 @@ fn axes_power_lanes(
     p_axis: &mut [LaneValues],
 ) {
     let inv_s = 1.0 / smoothing_rad_s;
+    // Loops over the lanes rather than `std::array::from_fn` closures: one of those was compiled
+    // out of line for the baseline instructions (SSE2) even when called from the AVX-512 build
+    // (perf: `core::array::try_from_fn`, 1.3-1.9 % of the scan).
     for (i, a) in axes.iter().enumerate() {
         let (tau_i, qd_i, qdd_i) = (&tau[i], &qd[i], &qdd[i]);
-        let w: LaneValues = std::array::from_fn(|l| a.ratio * qd_i[l]);
-        let sgn_w = smoothed_sign_lanes(&std::array::from_fn(|l| w[l] * inv_s));
+        let (mut w, mut x) = ([0.0; LANES], [0.0; LANES]);
+        for ((w, x), qd) in w.iter_mut().zip(&mut x).zip(qd_i) {
+            *w = a.ratio * qd;
+            *x = *w * inv_s;
+        }
+        let sgn_w = smoothed_sign_lanes(&x);
         // `friction_torque`'s level, its match taken once per axis rather than per lane.
-        let level: LaneValues = match a.stribeck {
-            None => [a.coulomb; LANES],
-            Some((excess, inv_speed)) => std::array::from_fn(|l| {
-                let x = w[l] * inv_speed;
-                a.coulomb + excess * (-x * x).exp()
-            }),
-        };
-        let tm: LaneValues = std::array::from_fn(|l| {
-            let drive = 0.5 * (1.0 + tau_i[l].signum() * sgn_w[l]);
-            let load = tau_i[l] / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
-            load + a.rotor_inertia_ratio * qdd_i[l] + (level[l] * sgn_w[l] + a.viscous * w[l])
-        });
-        tau_motor[i] = tm;
-        p_axis[i] = std::array::from_fn(|l| {
-            let current = tm[l] / a.kt;
-            tm[l] * w[l] + a.three_phase_resistance * current * current + a.drive_loss
-        });
+        let mut level = [a.coulomb; LANES];
+        if let Some((excess, inv_speed)) = a.stribeck {
+            for (level, w) in level.iter_mut().zip(&w) {
+                let x = w * inv_speed;
+                *level = a.coulomb + excess * (-x * x).exp();
+            }
+        }
+        let lanes = tau_i.iter().zip(qdd_i).zip(&w).zip(&sgn_w).zip(&level);
+        let outs = tau_motor[i].iter_mut().zip(p_axis[i].iter_mut());
+        for ((tm_out, p_out), ((((tau, qdd), w), sgn_w), level)) in outs.zip(lanes) {
+            let drive = 0.5 * (1.0 + tau.signum() * sgn_w);
+            let load = tau / a.ratio * (drive / a.efficiency + (1.0 - drive) * a.efficiency);
+            let tm = load + a.rotor_inertia_ratio * qdd + (level * sgn_w + a.viscous * w);
+            let current = tm / a.kt;
+            *tm_out = tm;
+            *p_out = tm * w + a.three_phase_resistance * current * current + a.drive_loss;
+        }
     }
 }
 
@@ -647,6 +746,69 @@ mod tests {
         let got = smoothed_sign_lanes(&x);
         assert!(got[3].is_nan() && got[4] == smoothed_sign_lanes(&[0.3; LANES])[4]);
     }
+    /// [`tanh_lanes`] against `wide`'s `f64x8::tanh`, which it copies: the same bits in every lane
+    /// (NaN where it is NaN), at random arguments over |x| <= 25, log-uniform magnitudes, around
+    /// the cut-offs, with the lanes of a batch mixed (some saturated, some below `exp_m1`'s -1
+    /// cut-off) and all alike (`wide`'s early returns). `wide` fuses its `mul_add` where the `fma`
+    /// feature is compiled in: only without it are its bits the reference.
+    #[test]
+    fn tanh_lanes_gives_the_bits_of_wides_tanh() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        if cfg!(target_feature = "fma") {
+            eprintln!("wide fuses under the fma feature: its bits are not tanh_lanes' reference here");
+            return;
+        }
+        let mut rng = SmallRng::seed_from_u64(53);
+        let mut xs: Vec<f64> = (0..1_000_000).map(|_| rng.random_range(-25.0..25.0)).collect();
+        xs.extend((0..500_000).map(|_| {
+            let m = 10f64.powf(rng.random_range(-300.0..2.0));
+            if rng.random_bool(0.5) {
+                m
+            } else {
+                -m
+            }
+        }));
+        // Batches all in one region: all above wide's one (its early return), all above
+        // exp_m1's -1 cut-off (its early return), all near it, all small.
+        for (low, high) in [(19.07, 30.0), (18.72, 19.062), (18.5, 19.0), (1e-9, 4e-8)] {
+            xs.extend((0..80_000).map(|_| rng.random_range(low..high) * if rng.random_bool(0.5) { 1.0 } else { -1.0 }));
+        }
+        for cut in [
+            WIDE_TANH_IDENTITY_BELOW,
+            WIDE_TANH_ONE_ABOVE,
+            -WIDE_EXPM1_MINUS_ONE_BELOW / 2.0,
+            0.5,
+        ] {
+            let bits = f64::to_bits(cut);
+            xs.extend((bits - 8..=bits + 8).flat_map(|b| [f64::from_bits(b), -f64::from_bits(b)]));
+        }
+        xs.extend([
+            0.0,
+            -0.0,
+            5e-324,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::NAN,
+            400.0,
+            800.0,
+        ]);
+        for chunk in xs.chunks(LANES) {
+            let mut x = [0.7; LANES];
+            x[..chunk.len()].copy_from_slice(chunk);
+            let (got, want) = (tanh_lanes(&x), wide::f64x8::new(x).tanh().to_array());
+            for l in 0..LANES {
+                assert!(
+                    got[l].to_bits() == want[l].to_bits() || (got[l].is_nan() && want[l].is_nan()),
+                    "tanh({:e}): {:e} against wide's {:e}",
+                    x[l],
+                    got[l],
+                    want[l]
+                );
+            }
+        }
+    }
+
     /// `axis_power_lanes` (the AVX-512 or AVX loop where the CPU has it) and the AVX loop give the
     /// baseline loop's bits, at
     /// random lane states of the bundled robot's drives, saturated and unsaturated friction signs,

@@ -12,7 +12,7 @@
 //! lanes; other joints ([`crate::rnea`]'s general form) run the scalar code once per lane at their
 //! step, so any chain gives the scalar results.
 
-use crate::rnea::{check_lengths, forward_general, DynamicsModel, JointFrame, Motion};
+use crate::rnea::{check_lengths, forward_general, BodyDyn, DynamicsModel, JointFrame, Motion};
 use crate::DynamicsError;
 use nalgebra::{Matrix3, Vector3};
 use ps_model::{JointKind, Pose};
@@ -114,6 +114,21 @@ fn const_cross(p: &Vector3<f64>, b: &V3) -> V3 {
 #[inline(always)]
 fn matrix_times(m: &Matrix3<f64>, v: &V3) -> V3 {
     std::array::from_fn(|i| v[0] * m[(i, 0)] + v[1] * m[(i, 1)] + v[2] * m[(i, 2)])
+}
+
+/// `b`'s inertia about its centre of mass times `v` ([`crate::rnea`]'s `BodyDyn::inertia_times`).
+/// A function always inlined rather than a closure: the closure was one out-of-line function
+/// shared by the three builds of [`lanes`], compiled for the baseline instructions (SSE2) even
+/// when the AVX-512 build called it (perf: 1 % of the scan; callgrind: 39 M instructions of the
+/// 100 mm scan).
+#[inline(always)]
+fn inertia_times(b: &BodyDyn, v: &V3) -> V3 {
+    if b.diagonal {
+        let i = &b.inertia_com;
+        [v[0] * i[(0, 0)], v[1] * i[(1, 1)], v[2] * i[(2, 2)]]
+    } else {
+        matrix_times(&b.inertia_com, v)
+    }
 }
 
 /// Lane `l` of `v`.
@@ -522,18 +537,10 @@ fn lanes<const VECTOR_SIN_COS: bool>(
     for k in (1..=n).rev() {
         let b = &model.bodies[k - 1];
         let (w, dw, a) = (&data.omega[k], &data.domega[k], &data.acc[k]);
-        let inertia_times = |v: &V3| -> V3 {
-            if b.diagonal {
-                let i = &b.inertia_com;
-                [v[0] * i[(0, 0)], v[1] * i[(1, 1)], v[2] * i[(2, 2)]]
-            } else {
-                matrix_times(&b.inertia_com, v)
-            }
-        };
         let a_com = add3(&add3(a, &cross_const(dw, &b.com)), &cross(w, &cross_const(w, &b.com)));
         let mut f = [a_com[0] * b.mass, a_com[1] * b.mass, a_com[2] * b.mass];
         let mut nn = add3(
-            &add3(&inertia_times(dw), &cross(w, &inertia_times(w))),
+            &add3(&inertia_times(b, dw), &cross(w, &inertia_times(b, w))),
             &const_cross(&b.com, &f),
         );
         if k < n {

@@ -148,6 +148,8 @@ pub struct Workspace {
     pub collision: CollisionData,
     seed: Vec<f64>,
     q: Vec<f64>,
+    /// Each axis's highest |qd| over the samples ([`Scenario::feasible`]'s scratch).
+    peak_speed: Vec<f64>,
     /// Controller samples of the paths timed since [`Workspace::take_samples_timed`].
     samples_timed: u64,
 }
@@ -302,6 +304,7 @@ impl Scenario {
             collision: self.collision.new_data(),
             seed: vec![0.0; n],
             q: vec![0.0; n],
+            peak_speed: vec![0.0; n],
             samples_timed: 0,
         }
     }
@@ -576,17 +579,9 @@ impl Scenario {
     pub fn feasible(&self, config: Config, wobj_in_base: &Pose, ws: &mut Workspace) -> Result<Feasible, Rejection> {
         let s = self.settle(config, wobj_in_base, ws)?;
         let n = self.setup.robot.dof();
-        let mut joint_speed: f64 = 0.0;
-        let mut min_q5 = f64::INFINITY;
-        for k in 0..ws.motion.samples() {
-            let (q, qd, _) = ws.motion.sample(k);
-            for (v, limit) in qd.iter().zip(&self.limits.speed) {
-                joint_speed = joint_speed.max(v.abs() / limit);
-            }
-            if n == 6 {
-                min_q5 = min_q5.min(q[4].abs());
-            }
-        }
+        let rows = (ws.motion.samples() * n).min(ws.motion.q.len()).min(ws.motion.qd.len());
+        let (q, qd) = (&ws.motion.q[..rows], &ws.motion.qd[..rows]);
+        let (joint_speed, min_q5) = speed_and_wrist_utilisation(&self.limits.speed, n, q, qd, &mut ws.peak_speed);
         let torque = (0..n)
             .map(|i| {
                 self.power
@@ -630,5 +625,108 @@ impl Scenario {
             |k, out| each(k, motion, out),
         );
         ws.energy.summary(&self.power)
+    }
+}
+
+/// The highest |qd_i| / speed limit_i over the samples (rows of `n` values of `q` and `qd`) and
+/// the axes, and the smallest |q5| (rad; infinity unless the arm has 6 axes). Each axis's highest
+/// |qd_i| first (in `peak`), then one division per axis: a correctly rounded division by a
+/// positive number is monotone, so the quotient of the highest speed is the highest quotient,
+/// the bits of [`speed_and_wrist_utilisation_per_sample`] (tested); an axis whose limit is not
+/// positive takes that per-sample form. Measured (callgrind, the 100 mm scan): the loop's six
+/// divisions per sample were most of `Scenario::feasible`'s own 2 % of the scan.
+fn speed_and_wrist_utilisation(
+    speed_limits: &[f64],
+    n: usize,
+    q: &[f64],
+    qd: &[f64],
+    peak: &mut Vec<f64>,
+) -> (f64, f64) {
+    let mut min_q5 = f64::INFINITY;
+    if n == 0 {
+        return (0.0, min_q5);
+    }
+    peak.clear();
+    peak.resize(n, 0.0);
+    for row in qd.chunks_exact(n) {
+        for (m, v) in peak.iter_mut().zip(row) {
+            *m = m.max(v.abs());
+        }
+    }
+    if n == 6 {
+        for row in q.chunks_exact(n) {
+            min_q5 = min_q5.min(row[4].abs());
+        }
+    }
+    let mut joint_speed: f64 = 0.0;
+    for (i, (m, limit)) in peak.iter().zip(speed_limits).enumerate() {
+        if *limit > 0.0 {
+            joint_speed = joint_speed.max(m / limit);
+        } else {
+            for row in qd.chunks_exact(n) {
+                joint_speed = joint_speed.max(row[i].abs() / limit);
+            }
+        }
+    }
+    (joint_speed, min_q5)
+}
+
+/// The reference of [`speed_and_wrist_utilisation`]: a division per sample and axis, in
+/// sample order (the loop `Scenario::feasible` had).
+#[cfg(test)]
+fn speed_and_wrist_utilisation_per_sample(speed_limits: &[f64], n: usize, q: &[f64], qd: &[f64]) -> (f64, f64) {
+    let mut joint_speed: f64 = 0.0;
+    let mut min_q5 = f64::INFINITY;
+    for (q, qd) in q.chunks_exact(n).zip(qd.chunks_exact(n)) {
+        for (v, limit) in qd.iter().zip(speed_limits) {
+            joint_speed = joint_speed.max(v.abs() / limit);
+        }
+        if n == 6 {
+            min_q5 = min_q5.min(q[4].abs());
+        }
+    }
+    (joint_speed, min_q5)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    /// Random speeds (some zero, NaN or infinite) against limits that are positive, infinite,
+    /// zero, negative or NaN, for 6 axes and others: the bits of the per-sample divisions.
+    #[test]
+    fn speed_utilisation_per_axis_gives_the_bits_of_the_per_sample_divisions() {
+        let mut rng = SmallRng::seed_from_u64(7);
+        let mut peak = Vec::new();
+        for round in 0..2_000 {
+            let n = [6, 6, 6, 1, 7][round % 5];
+            let samples = rng.random_range(0..300);
+            let value = |rng: &mut SmallRng| match rng.random_range(0..40) {
+                0 => 0.0,
+                1 => -0.0,
+                2 if round % 3 == 0 => f64::NAN,
+                3 if round % 3 == 1 => f64::INFINITY,
+                _ => rng.random_range(-3.0..3.0),
+            };
+            let q: Vec<f64> = (0..samples * n).map(|_| value(&mut rng)).collect();
+            let qd: Vec<f64> = (0..samples * n).map(|_| value(&mut rng)).collect();
+            let limits: Vec<f64> = (0..n)
+                .map(|_| match rng.random_range(0..30) {
+                    0 => 0.0,
+                    1 => -1.5,
+                    2 => f64::NAN,
+                    3 => f64::INFINITY,
+                    _ => rng.random_range(0.5..7.0),
+                })
+                .collect();
+            let got = speed_and_wrist_utilisation(&limits, n, &q, &qd, &mut peak);
+            let want = speed_and_wrist_utilisation_per_sample(&limits, n, &q, &qd);
+            assert_eq!(
+                (got.0.to_bits(), got.1.to_bits()),
+                (want.0.to_bits(), want.1.to_bits()),
+                "round {round}: {got:?} against {want:?}, limits {limits:?}"
+            );
+        }
     }
 }
