@@ -602,6 +602,24 @@ impl PowerModel {
         }
     }
 
+    /// [`Self::total`] of every lane (`p_axis[i][l]` is axis `i` at sample `l`): the same
+    /// operations in the same order per lane (the sum from -0.0, as `Iterator::sum`'s), so the
+    /// same bits (tested).
+    #[inline]
+    pub(crate) fn total_lanes(&self, p_axis: &[LaneValues]) -> LaneValues {
+        let mut sum = [-0.0f64; LANES];
+        let clip = self.regen == Regen::None;
+        for p in p_axis {
+            for (s, x) in sum.iter_mut().zip(p) {
+                *s += if clip { x.max(0.0) } else { *x };
+            }
+        }
+        if self.regen == Regen::DcBus {
+            sum.iter_mut().for_each(|s| *s = s.max(0.0));
+        }
+        sum
+    }
+
     /// The share of an axis's power that counts in its own energy: all of it, except under
     /// `Regen::None` where negative power is lost.
     #[inline]
@@ -746,6 +764,40 @@ mod tests {
         let got = smoothed_sign_lanes(&x);
         assert!(got[3].is_nan() && got[4] == smoothed_sign_lanes(&[0.3; LANES])[4]);
     }
+    /// [`PowerModel::total_lanes`] gives [`PowerModel::total`]'s bits in every lane under every
+    /// policy, with signed zeros, mixed signs and non-finite powers among the axes.
+    #[test]
+    fn the_total_of_the_lanes_is_the_total_of_each_sample_bit_for_bit() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        let mut rng = SmallRng::seed_from_u64(61);
+        for regen in [Regen::DcBus, Regen::None, Regen::Full, Regen::DcLink] {
+            let power = PowerModel::new(None, regen);
+            for round in 0..3_000 {
+                let n = [6, 1, 7, 0][round % 4];
+                let p: Vec<LaneValues> = (0..n)
+                    .map(|_| {
+                        std::array::from_fn(|_| match rng.random_range(0..20) {
+                            0 => 0.0,
+                            1 => -0.0,
+                            2 if round % 7 == 0 => f64::NAN,
+                            3 if round % 5 == 0 => f64::NEG_INFINITY,
+                            _ => rng.random_range(-500.0..500.0),
+                        })
+                    })
+                    .collect();
+                let got = power.total_lanes(&p);
+                for (l, got) in got.iter().enumerate() {
+                    let sample: Vec<f64> = p.iter().map(|p| p[l]).collect();
+                    let want = power.total(&sample);
+                    assert!(
+                        got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                        "{regen}: {got:e} against {want:e} at {sample:?}"
+                    );
+                }
+            }
+        }
+    }
+
     /// [`tanh_lanes`] against `wide`'s `f64x8::tanh`, which it copies: the same bits in every lane
     /// (NaN where it is NaN), at random arguments over |x| <= 25, log-uniform magnitudes, around
     /// the cut-offs, with the lanes of a batch mixed (some saturated, some below `exp_m1`'s -1

@@ -236,6 +236,9 @@ pub struct EnergyWorkspace {
     lane_tau: Vec<LaneValues>,
     lane_tau_motor: Vec<LaneValues>,
     lane_p_axis: Vec<LaneValues>,
+    /// [`EnergyWorkspace::integrate_samples`]' per-axis state after a batch, kept until the batch
+    /// is known to be finite.
+    batch_next: Vec<AxisState>,
     pub out: SampleOutput,
     prev_t: f64,
     prev_p_total: f64,
@@ -256,6 +259,18 @@ pub struct EnergyWorkspace {
     bus_j: Vec<f64>,
     /// The first failure since [`EnergyWorkspace::reset`]: later samples are ignored.
     failure: Option<Failure>,
+}
+
+/// One axis's running integrals, previous-sample values and peak (see [`EnergyWorkspace`]).
+#[derive(Clone, Copy, Debug, Default)]
+struct AxisState {
+    energy: f64,
+    tau_sq_int: f64,
+    tm_sq_int: f64,
+    prev_p: f64,
+    prev_tau_sq: f64,
+    prev_tm_sq: f64,
+    peak_tm: f64,
 }
 
 /// What stopped an integration (a [`crate::DynamicsError`] without the non-`Clone` I/O kind).
@@ -286,6 +301,7 @@ impl EnergyWorkspace {
             lane_tau: vec![[0.0; LANES]; n],
             lane_tau_motor: vec![[0.0; LANES]; n],
             lane_p_axis: vec![[0.0; LANES]; n],
+            batch_next: vec![AxisState::default(); n],
             out: SampleOutput {
                 tau: vec![0.0; n],
                 tau_motor: vec![0.0; n],
@@ -355,6 +371,35 @@ impl EnergyWorkspace {
         model: &DynamicsModel,
         power: &PowerModel,
         count: usize,
+        sample: impl FnMut(usize) -> Sample<'a>,
+        each: impl FnMut(usize, &SampleOutput),
+    ) {
+        self.push_batches::<true>(model, power, count, sample, each);
+    }
+
+    /// [`Self::push_samples`] without a look at each sample: the same integrals, peaks, failure
+    /// and so the same [`Self::summary`], bit for bit (tests/batched_energy.rs), with `out`
+    /// holding the last sample's outputs. The integration of a full batch of [`LANES`] samples
+    /// runs on the lanes ([`Self::accumulate_lanes`]) instead of sample by sample: the
+    /// trapezoids' terms and the total powers lane by lane, then each running sum takes its terms
+    /// in sample order.
+    pub fn integrate_samples<'a>(
+        &mut self,
+        model: &DynamicsModel,
+        power: &PowerModel,
+        count: usize,
+        sample: impl FnMut(usize) -> Sample<'a>,
+    ) {
+        self.push_batches::<false>(model, power, count, sample, |_, _| {});
+    }
+
+    /// [`Self::push_samples`] (`EACH_SAMPLE`) or [`Self::integrate_samples`].
+    #[inline(always)]
+    fn push_batches<'a, const EACH_SAMPLE: bool>(
+        &mut self,
+        model: &DynamicsModel,
+        power: &PowerModel,
+        count: usize,
         mut sample: impl FnMut(usize) -> Sample<'a>,
         mut each: impl FnMut(usize, &SampleOutput),
     ) {
@@ -395,6 +440,15 @@ impl EnergyWorkspace {
                     &mut self.lane_tau_motor,
                     &mut self.lane_p_axis,
                 );
+            if !EACH_SAMPLE && drives_done && width == LANES {
+                let times: LaneValues = std::array::from_fn(|l| batch[l].0);
+                if self.accumulate_lanes(power, &times) {
+                    start += width;
+                    continue;
+                }
+                // A value that is not finite (or a probe sum that overflowed): sample by sample
+                // below, from the state before the batch, finds the failure and its sample.
+            }
             for (l, &(t, q, qd, qdd)) in batch.iter().enumerate().take(width) {
                 if drives_done {
                     let o = &mut self.out;
@@ -488,6 +542,146 @@ impl EnergyWorkspace {
             self.failure = self.find_non_finite(t).map(Failure::NonFinite);
         }
         self.count += 1;
+    }
+
+    /// [`Self::accumulate`] of a full batch of [`LANES`] samples at times `t`, whose joint
+    /// torques, motor torques and axis powers are in the lane arrays: `true` with every integral,
+    /// peak and `out` as after [`Self::accumulate`] sample by sample (the same operations on
+    /// each value, each sum taking its terms in the same order), or `false` with nothing changed
+    /// where a checked value may not be finite (the caller then goes sample by sample).
+    ///
+    /// Whether every sample's values are finite is read off one sum of the batch's inputs and of
+    /// the running sums at its end: a running sum that is infinite or NaN after a sample stays so
+    /// (adding a finite or infinite term to it never gives a finite value), so it is finite at the
+    /// end only if it was at every sample. The sum may also overflow with finite values; then the
+    /// sample-by-sample path decides, as it does.
+    fn accumulate_lanes(&mut self, power: &PowerModel, t: &LaneValues) -> bool {
+        let n = self.out.tau.len();
+        if n == 0
+            || self.batch_next.len() != n
+            || [self.lane_tau.len(), self.lane_tau_motor.len(), self.lane_p_axis.len()] != [n; 3]
+        {
+            return false;
+        }
+        let (tau, tau_motor, p_axis) = (&self.lane_tau[..n], &self.lane_tau_motor[..n], &self.lane_p_axis[..n]);
+        let p_total = power.total_lanes(p_axis);
+        // The first sample of a trajectory integrates nothing (its half step is 0).
+        let first = usize::from(self.count == 0);
+        let mut h = [0.0; LANES];
+        for l in first..LANES {
+            let before = if l == 0 { self.prev_t } else { t[l - 1] };
+            h[l] = 0.5 * (t[l] - before);
+        }
+        let bus_len = self.bus_j.len();
+        let (mut energy, mut dc_link_j, mut peak_p) = (self.out.energy, self.dc_link_j, self.peak_p);
+        let mut probe = 0.0;
+        for l in 0..LANES {
+            peak_p = peak_p.max(p_total[l]);
+            if l >= first {
+                let before = if l == 0 { self.prev_p_total } else { p_total[l - 1] };
+                let bus_j = h[l] * (p_total[l] + before);
+                if power.regen == Regen::DcLink {
+                    self.bus_j.push(bus_j);
+                }
+                energy += power.supply_energy(bus_j, &mut dc_link_j);
+            }
+            probe += p_total[l] + t[l];
+        }
+        probe += energy;
+        let state = self
+            .energy_axis
+            .iter()
+            .zip(&self.tau_sq_int)
+            .zip(&self.tm_sq_int)
+            .zip(&self.prev_p_axis)
+            .zip(&self.prev_tau_sq)
+            .zip(&self.prev_tm_sq)
+            .zip(&self.peak_tm);
+        let lanes = tau.iter().zip(tau_motor).zip(p_axis);
+        for (
+            next,
+            (((((((energy_axis, tau_sq_int), tm_sq_int), prev_p), prev_tau_sq), prev_tm_sq), peak_tm), ((tau, tm), p)),
+        ) in self.batch_next.iter_mut().zip(state.zip(lanes))
+        {
+            // The terms of the trapezoids, lane by lane (each sample's and its predecessor's).
+            let (mut tau_sq, mut tm_sq, mut share) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+            let mut inputs = [0.0; LANES];
+            for l in 0..LANES {
+                tau_sq[l] = tau[l] * tau[l];
+                tm_sq[l] = tm[l] * tm[l];
+                share[l] = power.axis_share(p[l]);
+                inputs[l] = (tau[l] + tm[l]) + p[l];
+            }
+            let (mut energy_terms, mut tau_terms, mut tm_terms) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+            for l in first..LANES {
+                let (share_before, tau_sq_before, tm_sq_before) = if l == 0 {
+                    (power.axis_share(*prev_p), *prev_tau_sq, *prev_tm_sq)
+                } else {
+                    (share[l - 1], tau_sq[l - 1], tm_sq[l - 1])
+                };
+                energy_terms[l] = h[l] * (share[l] + share_before);
+                tau_terms[l] = h[l] * (tau_sq[l] + tau_sq_before);
+                tm_terms[l] = h[l] * (tm_sq[l] + tm_sq_before);
+            }
+            // The running sums, in sample order.
+            let (mut e, mut ts, mut ms, mut peak) = (*energy_axis, *tau_sq_int, *tm_sq_int, *peak_tm);
+            for l in first..LANES {
+                e += energy_terms[l];
+                ts += tau_terms[l];
+                ms += tm_terms[l];
+            }
+            for tm in tm {
+                peak = peak.max(tm.abs());
+            }
+            probe += inputs.iter().sum::<f64>() + ((e + ts) + ms);
+            *next = AxisState {
+                energy: e,
+                tau_sq_int: ts,
+                tm_sq_int: ms,
+                prev_p: p[LANES - 1],
+                prev_tau_sq: tau_sq[LANES - 1],
+                prev_tm_sq: tm_sq[LANES - 1],
+                peak_tm: peak,
+            };
+        }
+        if !probe.is_finite() {
+            self.bus_j.truncate(bus_len);
+            return false;
+        }
+        let state = self
+            .energy_axis
+            .iter_mut()
+            .zip(self.tau_sq_int.iter_mut())
+            .zip(self.tm_sq_int.iter_mut())
+            .zip(self.prev_p_axis.iter_mut())
+            .zip(self.prev_tau_sq.iter_mut())
+            .zip(self.prev_tm_sq.iter_mut())
+            .zip(self.peak_tm.iter_mut());
+        for (next, ((((((energy_axis, tau_sq_int), tm_sq_int), prev_p), prev_tau_sq), prev_tm_sq), peak_tm)) in
+            self.batch_next.iter().zip(state)
+        {
+            (*energy_axis, *tau_sq_int, *tm_sq_int) = (next.energy, next.tau_sq_int, next.tm_sq_int);
+            (*prev_p, *prev_tau_sq, *prev_tm_sq, *peak_tm) =
+                (next.prev_p, next.prev_tau_sq, next.prev_tm_sq, next.peak_tm);
+        }
+        if first == 1 {
+            self.start_t = t[0];
+        }
+        let o = &mut self.out;
+        for (((tau_out, tm_out), p_out), ((tau, tm), p)) in o
+            .tau
+            .iter_mut()
+            .zip(o.tau_motor.iter_mut())
+            .zip(o.p_axis.iter_mut())
+            .zip(tau.iter().zip(tau_motor).zip(p_axis))
+        {
+            (*tau_out, *tm_out, *p_out) = (tau[LANES - 1], tm[LANES - 1], p[LANES - 1]);
+        }
+        (o.p_total, o.energy) = (p_total[LANES - 1], energy);
+        (self.dc_link_j, self.peak_p) = (dc_link_j, peak_p);
+        (self.prev_t, self.prev_p_total) = (t[LANES - 1], p_total[LANES - 1]);
+        self.count += LANES;
+        true
     }
 
     /// The first non-finite output of the current sample (`self.count` is its index).

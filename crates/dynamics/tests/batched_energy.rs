@@ -197,3 +197,93 @@ fn a_sample_of_the_wrong_length_is_the_same_shape_error() {
     let e = ws.summary(&power).unwrap_err();
     assert_eq!(e.to_string(), "qd has 5 values, the model 6 joints");
 }
+
+/// Every number of a summary as bits (or the error's text), and the last sample's outputs.
+fn summary_bits(ws: &EnergyWorkspace, power: &PowerModel) -> (Result<Vec<u64>, String>, Vec<u64>) {
+    let summary = ws.summary(power).map_err(|e| format!("{e:?}")).map(|s| {
+        let mut v = vec![
+            s.samples as f64,
+            s.duration_s,
+            s.energy_j,
+            s.peak_power_w,
+            s.mean_power_w,
+            s.standby_energy_j,
+        ];
+        for g in [
+            &s.energy_axis_j,
+            &s.rms_torque_nm,
+            &s.peak_motor_torque_nm,
+            &s.rms_motor_torque_nm,
+        ] {
+            v.extend(g);
+        }
+        v.iter().map(|x| x.to_bits()).collect()
+    });
+    let o = &ws.out;
+    let mut last = vec![o.p_total, o.energy];
+    last.extend(o.tau.iter().chain(&o.tau_motor).chain(&o.p_axis));
+    (summary, last.iter().map(|x| x.to_bits()).collect())
+}
+
+/// `integrate_samples` (the integration of full batches on the lanes) against `push_samples`
+/// (sample by sample): the same summary and the same last outputs bit for bit, under every
+/// regeneration policy, with and without drives, at lengths around the lane count, with a
+/// non-finite value inside a batch or in the last partial one, and with torques so large that
+/// their squares' integrals overflow (the failure found sample by sample, as `push_samples` does).
+#[test]
+fn integrating_on_the_lanes_gives_the_summary_of_push_samples_bit_for_bit() {
+    let (robot, drives) = bundled();
+    let model = DynamicsModel::new(&robot, Some(&Tool::bundled_default()));
+    let run = |power: &PowerModel, tr: &JointTrajectory, each: bool| {
+        let mut ws = EnergyWorkspace::new(&model);
+        // A used workspace: reset must clear what the lanes integrate.
+        for _ in 0..2 {
+            ws.reset();
+            let sample = |k: usize| {
+                let (q, qd, qdd) = tr.sample(k);
+                (tr.t[k], q, qd, qdd)
+            };
+            if each {
+                ws.push_samples(&model, power, tr.len(), sample, |_, _| {});
+            } else {
+                ws.integrate_samples(&model, power, tr.len(), sample);
+            }
+        }
+        summary_bits(&ws, power)
+    };
+    let mut cases = 0;
+    for regen in [Regen::DcBus, Regen::None, Regen::Full, Regen::DcLink] {
+        let powers = [
+            PowerModel::try_new(Some(&drives), regen).unwrap(),
+            PowerModel::new(None, regen),
+        ];
+        for power in &powers {
+            for n in [0, 1, 7, 8, 9, 15, 16, 17, 24, 250, 803] {
+                for variant in 0..4 {
+                    let mut tr = random_trajectory(n, (n * 4 + variant) as u64);
+                    // Uneven time steps, as the planner's last sample has.
+                    for (k, t) in tr.t.iter_mut().enumerate() {
+                        *t += 1e-4 * ((k * 7919) % 13) as f64;
+                    }
+                    match variant {
+                        1 if n > 12 => tr.qd[11 * 6 + 3] = f64::NAN,
+                        2 if n > 2 => tr.qdd[(n - 2) * 6] = f64::INFINITY,
+                        3 if n > 20 => (20..n).for_each(|k| tr.qdd[k * 6 + 1] = 1e160),
+                        _ => {}
+                    }
+                    let want = run(power, &tr, true);
+                    let got = run(power, &tr, false);
+                    assert_eq!(
+                        got,
+                        want,
+                        "{regen}, drives {}, {n} samples, variant {variant}",
+                        power.has_drives()
+                    );
+                    cases += usize::from(want.0.is_err());
+                }
+            }
+        }
+    }
+    // The failing variants did fail (the comparison covered the failure path).
+    assert!(cases >= 40, "{cases} failing cases");
+}

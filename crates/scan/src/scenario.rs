@@ -530,9 +530,7 @@ impl Scenario {
             code: "invalid_input",
             detail: e.to_string(),
         })?;
-        let s = self
-            .energy(ws, |_, _, _| {})
-            .map_err(|e| Rejection::energy_failure(&e))?;
+        let s = self.energy_summary(ws).map_err(|e| Rejection::energy_failure(&e))?;
         let over = (0..s.peak_motor_torque_nm.len()).any(|i| {
             self.power
                 .torque_ratings(i)
@@ -550,7 +548,7 @@ impl Scenario {
         };
         self.plan(&planner, wobj_in_base, ws)?;
         self.collision_along(ws)?;
-        self.energy(ws, |_, _, _| {}).map_err(|e| Rejection::energy_failure(&e))
+        self.energy_summary(ws).map_err(|e| Rejection::energy_failure(&e))
     }
 
     /// Under `--on-torque-limit reject`, a simulated path that needs more than a motor's peak
@@ -603,6 +601,19 @@ impl Scenario {
                 torque,
             },
         })
+    }
+
+    /// [`Self::energy`] without a look at each sample ([`EnergyWorkspace::integrate_samples`]:
+    /// the same summary, bit for bit, with the integration on the lanes).
+    pub fn energy_summary(&self, ws: &mut Workspace) -> Result<EnergySummary, DynamicsError> {
+        ws.energy.reset();
+        let motion = &ws.motion;
+        ws.energy
+            .integrate_samples(&self.dynamics, &self.power, motion.samples(), |k| {
+                let (q, qd, qdd) = motion.sample(k);
+                (motion.t[k], q, qd, qdd)
+            });
+        ws.energy.summary(&self.power)
     }
 
     /// Integrates the energy of the timed path in `ws.motion`; `each` sees every sample up to the
