@@ -27,7 +27,10 @@ pub const LANES: usize = 8;
 /// One value per lane.
 pub type LaneValues = [f64; LANES];
 
-/// One f64 per lane; the operators act lane by lane.
+/// One f64 per lane; the operators act lane by lane (loops over the lanes, not
+/// `std::array::from_fn`, whose closures the compiler sometimes kept out of line, compiled for
+/// the baseline instructions whatever build of [`lanes`] called them: which it did changed with
+/// unrelated code, and with it the kernel's instruction count by a third).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct Lane([f64; LANES]);
 
@@ -42,7 +45,9 @@ impl Add for Lane {
     type Output = Lane;
     #[inline(always)]
     fn add(self, o: Lane) -> Lane {
-        Lane(std::array::from_fn(|i| self.0[i] + o.0[i]))
+        let mut r = self.0;
+        r.iter_mut().zip(&o.0).for_each(|(r, o)| *r = *r + o);
+        Lane(r)
     }
 }
 
@@ -50,7 +55,9 @@ impl Sub for Lane {
     type Output = Lane;
     #[inline(always)]
     fn sub(self, o: Lane) -> Lane {
-        Lane(std::array::from_fn(|i| self.0[i] - o.0[i]))
+        let mut r = self.0;
+        r.iter_mut().zip(&o.0).for_each(|(r, o)| *r = *r - o);
+        Lane(r)
     }
 }
 
@@ -58,7 +65,9 @@ impl Mul for Lane {
     type Output = Lane;
     #[inline(always)]
     fn mul(self, o: Lane) -> Lane {
-        Lane(std::array::from_fn(|i| self.0[i] * o.0[i]))
+        let mut r = self.0;
+        r.iter_mut().zip(&o.0).for_each(|(r, o)| *r = *r * o);
+        Lane(r)
     }
 }
 
@@ -67,7 +76,9 @@ impl Mul<f64> for Lane {
     type Output = Lane;
     #[inline(always)]
     fn mul(self, c: f64) -> Lane {
-        Lane(std::array::from_fn(|i| self.0[i] * c))
+        let mut r = self.0;
+        r.iter_mut().for_each(|r| *r = *r * c);
+        Lane(r)
     }
 }
 
@@ -113,7 +124,8 @@ fn const_cross(p: &Vector3<f64>, b: &V3) -> V3 {
 /// 2 times `v.z`).
 #[inline(always)]
 fn matrix_times(m: &Matrix3<f64>, v: &V3) -> V3 {
-    std::array::from_fn(|i| v[0] * m[(i, 0)] + v[1] * m[(i, 1)] + v[2] * m[(i, 2)])
+    let row = |i: usize| v[0] * m[(i, 0)] + v[1] * m[(i, 1)] + v[2] * m[(i, 2)];
+    [row(0), row(1), row(2)]
 }
 
 /// `b`'s inertia about its centre of mass times `v` ([`crate::rnea`]'s `BodyDyn::inertia_times`).
