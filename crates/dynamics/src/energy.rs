@@ -575,6 +575,10 @@ impl EnergyWorkspace {
         let bus_len = self.bus_j.len();
         let (mut energy, mut dc_link_j, mut peak_p) = (self.out.energy, self.dc_link_j, self.peak_p);
         let mut probe = 0.0;
+        // Each lane's inputs, summed over the axes and then over the lanes.
+        let mut probe_lanes = [0.0; LANES];
+        // `power.axis_share`, its test of the policy taken once.
+        let clip = power.regen == Regen::None;
         for l in 0..LANES {
             peak_p = peak_p.max(p_total[l]);
             if l >= first {
@@ -603,25 +607,27 @@ impl EnergyWorkspace {
             (((((((energy_axis, tau_sq_int), tm_sq_int), prev_p), prev_tau_sq), prev_tm_sq), peak_tm), ((tau, tm), p)),
         ) in self.batch_next.iter_mut().zip(state.zip(lanes))
         {
-            // The terms of the trapezoids, lane by lane (each sample's and its predecessor's).
+            // The terms of the trapezoids, lane by lane (each sample's and its predecessor's: the
+            // lanes shifted by one, the state before the batch in the first).
             let (mut tau_sq, mut tm_sq, mut share) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-            let mut inputs = [0.0; LANES];
             for l in 0..LANES {
                 tau_sq[l] = tau[l] * tau[l];
                 tm_sq[l] = tm[l] * tm[l];
-                share[l] = power.axis_share(p[l]);
-                inputs[l] = (tau[l] + tm[l]) + p[l];
+                share[l] = if clip { p[l].max(0.0) } else { p[l] };
+                probe_lanes[l] += (tau[l] + tm[l]) + p[l];
             }
+            let before = |first: f64, lanes: &LaneValues| -> LaneValues {
+                let mut shifted = [first; LANES];
+                shifted[1..].copy_from_slice(&lanes[..LANES - 1]);
+                shifted
+            };
+            let share_before = before(power.axis_share(*prev_p), &share);
+            let (tau_sq_before, tm_sq_before) = (before(*prev_tau_sq, &tau_sq), before(*prev_tm_sq, &tm_sq));
             let (mut energy_terms, mut tau_terms, mut tm_terms) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-            for l in first..LANES {
-                let (share_before, tau_sq_before, tm_sq_before) = if l == 0 {
-                    (power.axis_share(*prev_p), *prev_tau_sq, *prev_tm_sq)
-                } else {
-                    (share[l - 1], tau_sq[l - 1], tm_sq[l - 1])
-                };
-                energy_terms[l] = h[l] * (share[l] + share_before);
-                tau_terms[l] = h[l] * (tau_sq[l] + tau_sq_before);
-                tm_terms[l] = h[l] * (tm_sq[l] + tm_sq_before);
+            for l in 0..LANES {
+                energy_terms[l] = h[l] * (share[l] + share_before[l]);
+                tau_terms[l] = h[l] * (tau_sq[l] + tau_sq_before[l]);
+                tm_terms[l] = h[l] * (tm_sq[l] + tm_sq_before[l]);
             }
             // The running sums, in sample order.
             let (mut e, mut ts, mut ms, mut peak) = (*energy_axis, *tau_sq_int, *tm_sq_int, *peak_tm);
@@ -633,7 +639,7 @@ impl EnergyWorkspace {
             for tm in tm {
                 peak = peak.max(tm.abs());
             }
-            probe += inputs.iter().sum::<f64>() + ((e + ts) + ms);
+            probe += (e + ts) + ms;
             *next = AxisState {
                 energy: e,
                 tau_sq_int: ts,
@@ -644,6 +650,7 @@ impl EnergyWorkspace {
                 peak_tm: peak,
             };
         }
+        probe += probe_lanes.iter().sum::<f64>();
         if !probe.is_finite() {
             self.bus_j.truncate(bus_len);
             return false;

@@ -46,7 +46,9 @@ impl Add for Lane {
     #[inline(always)]
     fn add(self, o: Lane) -> Lane {
         let mut r = self.0;
-        r.iter_mut().zip(&o.0).for_each(|(r, o)| *r = *r + o);
+        for (r, o) in r.iter_mut().zip(&o.0) {
+            *r += o;
+        }
         Lane(r)
     }
 }
@@ -56,7 +58,9 @@ impl Sub for Lane {
     #[inline(always)]
     fn sub(self, o: Lane) -> Lane {
         let mut r = self.0;
-        r.iter_mut().zip(&o.0).for_each(|(r, o)| *r = *r - o);
+        for (r, o) in r.iter_mut().zip(&o.0) {
+            *r -= o;
+        }
         Lane(r)
     }
 }
@@ -66,7 +70,9 @@ impl Mul for Lane {
     #[inline(always)]
     fn mul(self, o: Lane) -> Lane {
         let mut r = self.0;
-        r.iter_mut().zip(&o.0).for_each(|(r, o)| *r = *r * o);
+        for (r, o) in r.iter_mut().zip(&o.0) {
+            *r *= o;
+        }
         Lane(r)
     }
 }
@@ -77,7 +83,9 @@ impl Mul<f64> for Lane {
     #[inline(always)]
     fn mul(self, c: f64) -> Lane {
         let mut r = self.0;
-        r.iter_mut().for_each(|r| *r = *r * c);
+        for r in r.iter_mut() {
+            *r *= c;
+        }
         Lane(r)
     }
 }
