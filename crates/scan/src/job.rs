@@ -231,6 +231,9 @@ pub struct ScanJob {
     pub limits: WorkLimits,
     /// Candidates evaluated per parallel chunk.
     pub chunk: usize,
+    /// Least time between two checkpoints of a checkpointing sink (a chunk's rows and the
+    /// state after it; see [`crate::resume`]): `--resume` redoes at most about this much work.
+    pub checkpoint_interval: std::time::Duration,
     /// The uncertainty study to run after the scan, with the scene's parameter ranges.
     pub uncertainty: Option<crate::uncertainty::UncertaintySettings>,
     /// The part of the candidates this run evaluates (`--shard I/N`; whole by default).
@@ -246,6 +249,12 @@ pub struct ScanJob {
 /// Candidates per parallel chunk: large enough to keep every core busy, small enough that
 /// cancellation and progress come often.
 pub const CHUNK_CANDIDATES: usize = 4096;
+
+/// Default of [`ScanJob::checkpoint_interval`]: a checkpoint fsyncs the two row files and
+/// writes the state (three fsyncs, 2-15 ms each on the development VM's disk), which after every
+/// chunk (about 9 a second at 20 mm) kept the thread that writes the rows waiting 2.9 s of a
+/// 20 s scan; every 2 s it is a few dozen waits, and a resumed run redoes at most 2 s of work.
+pub const CHECKPOINT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(2);
 
 impl ScanJob {
     /// Validates the configuration, loads the inputs and sizes the grid (refusing one past
@@ -330,6 +339,12 @@ impl ScanJob {
             threads: config.threads,
             limits: config.limits,
             chunk: CHUNK_CANDIDATES,
+            // The test hook that kills the run at a given chunk's checkpoint needs one per chunk.
+            checkpoint_interval: if std::env::var_os(crate::resume::KILL_AFTER_CHUNK_ENV).is_some() {
+                std::time::Duration::ZERO
+            } else {
+                CHECKPOINT_INTERVAL
+            },
             shard: config.shard,
             resume: config.resume,
             rejected: config.rejected,

@@ -404,6 +404,7 @@ pub fn run_from(
             r
         };
         let mut in_flight: VecDeque<(std::sync::mpsc::Receiver<Vec<Option<Timed>>>, u64)> = VecDeque::new();
+        let mut last_checkpoint = Instant::now();
         loop {
             while in_flight.len() < CHUNKS_IN_FLIGHT && i < grid.len() {
                 if cancelled() {
@@ -458,6 +459,9 @@ pub fn run_from(
             if cancelled() {
                 return Err(ScanError::Cancelled);
             }
+            // A checkpoint at most every `checkpoint_interval` (each waits for the disk), and
+            // none after the last chunk: the run ends there.
+            let checkpoint = !in_flight.is_empty() && last_checkpoint.elapsed() >= job.checkpoint_interval;
             abort_on_error(deliver_chunk(
                 results,
                 sink,
@@ -466,7 +470,11 @@ pub fn run_from(
                 &mut evaluated,
                 &mut chunks_done,
                 chunk_end,
+                checkpoint,
             ))?;
+            if checkpoint {
+                last_checkpoint = Instant::now();
+            }
             progress(Progress {
                 grid_done: chunk_end.min(grid.len()),
                 grid_total: grid.len(),
@@ -483,8 +491,10 @@ pub fn run_from(
     Ok(report(job, &stats, &extremes, threads, wall_s))
 }
 
-/// One chunk's results, in candidate order, into the counts, the extremes and `sink`, then a
-/// checkpoint (when the sink keeps them) that continues at grid index `chunk_end`.
+/// One chunk's results, in candidate order, into the counts, the extremes and `sink`, then,
+/// when `checkpoint` is set and the sink keeps them, a checkpoint that continues at grid index
+/// `chunk_end`.
+#[allow(clippy::too_many_arguments)]
 fn deliver_chunk(
     results: Vec<Option<Timed>>,
     sink: &mut dyn RowSink,
@@ -493,6 +503,7 @@ fn deliver_chunk(
     evaluated: &mut u64,
     chunks_done: &mut u64,
     chunk_end: u64,
+    checkpoint: bool,
 ) -> Result<(), ScanError> {
     for t in results.into_iter().flatten() {
         stats.quick.cpu_s += t.seconds[0];
@@ -526,7 +537,7 @@ fn deliver_chunk(
         *evaluated += 1;
     }
     *chunks_done += 1;
-    if sink.checkpoints() {
+    if checkpoint && sink.checkpoints() {
         sink.checkpoint(&RunState {
             next_grid_index: chunk_end,
             chunks_done: *chunks_done,
