@@ -207,15 +207,126 @@ fn within_factor_two(mut ok: f64, mut bad: f64, keeps: impl Fn(f64) -> bool) -> 
     (ok, bad)
 }
 
-/// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
-pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
-    forward_sweep_with(s, x, jerk, true);
+/// Newton steps of [`flip_estimate`] at most (it stops once a step is below [`NEWTON_TOLERANCE`]
+/// of the root; from its starting bound that takes a handful).
+const NEWTON_STEPS: usize = 64;
+
+/// Relative size of the last Newton step at which [`flip_estimate`] stops: the next one would
+/// be below `2^-72` of the root (quadratic convergence), far below the probes' width.
+const NEWTON_TOLERANCE: f64 = 1.0 / (1u64 << 36) as f64;
+
+/// Half-width of the probes around [`flip_estimate`]'s root, relative to the scale of the
+/// terms of the sweep's test (`|a| + |a_prev| + |x|/h`): wide against the estimate's rounding
+/// (a few ulps of those terms, below `2^-45` of them) and against how far the test's own
+/// roundings move its flip, narrow against the bisection's last bracket (1/256 of the node's
+/// acceleration step), so that almost no midpoint falls between the probes.
+const PROBE_HALF_WIDTH: f64 = 1.0 / (1u64 << 32) as f64;
+
+/// The acceleration `a` at which a sweep's test `a <= max(a_prev + J t(a), J t(a) / 2)` flips,
+/// with `t(a) = (τ_prev + 2 h / (√x + √(x + 2 h a))) / 2` (the forward sweep as written; the
+/// backward sweep is the same with `-a`), and a half-width for probes around it; `None` when it
+/// is not finite. An estimate only: [`solve_sweep`] checks the test on both probes before it
+/// trusts them, so its result never depends on this being right.
+///
+/// With `u = √(x + 2 h a)` each branch `a = C + J' h / (√x + u)` (`C = a_prev + J τ_prev / 2`,
+/// `J' = J`; or `C = J τ_prev / 4`, `J' = J / 2`) is the cubic `(u + √x)(u² - D) = K`, `D = x + 2
+/// h C`, `K = 2 J' h²`, increasing and convex for `u > √max(D, 0)`; Newton's method from an
+/// upper bound of its root descends to it. The test's right side is the larger branch, so its
+/// flip is the larger of the two roots (the second only matters when `a_prev < 0`).
+#[inline]
+fn flip_estimate(h: f64, x: f64, root: f64, prev_acc: f64, prev_tau: f64, jerk: f64) -> Option<(f64, f64)> {
+    let branch = |c: f64, j: f64| {
+        let d = x + 2.0 * h * c;
+        let k = 2.0 * j * h * h;
+        let s = d.max(0.0).sqrt();
+        // Upper bounds of the root: at u = s + k / (2 s (s + √x)) and at u = s + ∛k the cubic's
+        // left side is at least k (the cube root only where the first is poor, near a stop).
+        let mut step = k / (2.0 * s * (s + root));
+        if step > s || step.is_nan() {
+            step = step.min(k.cbrt());
+        }
+        let mut u = s + step;
+        for _ in 0..NEWTON_STEPS {
+            let e = u * u - d;
+            let du = ((u + root) * e - k) / (e + 2.0 * u * (u + root));
+            u -= du;
+            // Stops on a step that is small, negative (rounding at the root) or NaN.
+            let descending = du > u * NEWTON_TOLERANCE;
+            if !descending {
+                break;
+            }
+        }
+        (u * u - x) / (2.0 * h)
+    };
+    let mut a = branch(prev_acc + 0.5 * jerk * prev_tau, jerk);
+    if prev_acc < 0.0 {
+        a = a.max(branch(0.25 * jerk * prev_tau, 0.5 * jerk));
+    }
+    let half_width = (a.abs() + prev_acc.abs() + x.abs() / h) * PROBE_HALF_WIDTH;
+    (a.is_finite() && half_width.is_finite()).then_some((a, half_width))
 }
 
-/// [`forward_sweep`]; `shortcut` false evaluates the bound at every node (the code the shortcut
-/// replaced, kept for the test that both give the same bits).
+/// The sweeps' solve for the bound: [`within_factor_two`], then [`bisect`] for `steps(ok, bad)`
+/// halvings, from `ok` (where `keeps` holds) to `bad`. `keeps` must be monotone: true on `ok`'s
+/// side of one point, false beyond it (the sweeps' tests are: every rounding in them is
+/// monotone). `probes` = (`ok_probe`, `bad_probe`) around where `keeps` flips: when `keeps` holds
+/// at `ok_probe` and not at `bad_probe`, every midpoint outside the two is decided by which side
+/// of them it lies, the same answer as `keeps` (monotone), without its square root and division;
+/// if a midpoint falls between them the solve is repeated with `keeps` throughout. The result is
+/// that of `keeps` alone, bit for bit (tested).
 #[inline(always)]
-fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
+fn solve_sweep(
+    ok: f64,
+    bad: f64,
+    keeps: impl Fn(f64) -> bool,
+    steps: impl Fn(f64, f64) -> usize,
+    probes: Option<(f64, f64)>,
+) -> f64 {
+    if let Some((ok_probe, bad_probe)) = probes {
+        if keeps(ok_probe) && !keeps(bad_probe) {
+            let rising = ok_probe < bad_probe;
+            let between = std::cell::Cell::new(false);
+            let by_probes = |mid: f64| {
+                let (keeps, inside) = if rising {
+                    (mid <= ok_probe, mid > ok_probe && mid < bad_probe)
+                } else {
+                    (mid >= ok_probe, mid < ok_probe && mid > bad_probe)
+                };
+                between.set(between.get() | inside);
+                keeps
+            };
+            let (ok, bad) = within_factor_two(ok, bad, by_probes);
+            let result = bisect(ok, bad, steps(ok, bad), by_probes);
+            if !between.get() {
+                return result;
+            }
+        }
+    }
+    let (ok, bad) = within_factor_two(ok, bad, &keeps);
+    bisect(ok, bad, steps(ok, bad), &keeps)
+}
+
+/// [`flip_estimate`] where the sweeps may use it (`predict`, and a positive finite jerk limit,
+/// under which their tests are monotone: with a jerk of 0 or infinity `J t` can be NaN).
+#[inline(always)]
+fn predict_probes(predict: bool, jerk: f64, estimate: impl FnOnce() -> Option<(f64, f64)>) -> Option<(f64, f64)> {
+    if predict && jerk > 0.0 && jerk.is_finite() {
+        estimate()
+    } else {
+        None
+    }
+}
+
+/// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
+pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
+    forward_sweep_with(s, x, jerk, true, true);
+}
+
+/// [`forward_sweep`]; `shortcut` false evaluates the bound at every node, `predict` false solves
+/// without [`flip_estimate`]'s probes (the code each replaced, kept for the tests that both give
+/// the same bits).
+#[inline(always)]
+fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool, predict: bool) {
     let n = x.len();
     if n < 2 {
         return;
@@ -252,8 +363,10 @@ fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
         if current > b0 {
             // bound() falls as acc grows (shorter segment): b0 meets it, `current` does not.
             let keeps = |mid: f64| mid <= bound(mid);
-            let (ok, bad) = within_factor_two(b0, current, keeps);
-            acc = bisect(ok, bad, sweep_bisections(bad - ok, ok - prev_acc), keeps);
+            let probes = predict_probes(predict, jerk, || flip_estimate(h, x0, root0, prev_acc, prev_tau, jerk))
+                .map(|(a, w)| (a - w, a + w));
+            let steps = |ok: f64, bad: f64| sweep_bisections(bad - ok, ok - prev_acc);
+            acc = solve_sweep(b0, current, keeps, steps, probes);
             x[j + 1] = (x0 + 2.0 * h * acc).max(0.0).min(x[j + 1]);
             acc = (x[j + 1] - x0) / (2.0 * h);
         }
@@ -268,12 +381,19 @@ fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
 /// decelerating harder than `lo(j, x_{j+1})`, the caller's most negative feasible acceleration
 /// for segment `j` ending at node `j + 1` at `x_{j+1}`.
 pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, lo: impl FnMut(usize, f64) -> f64) {
-    backward_sweep_with(s, x, jerk, lo, true);
+    backward_sweep_with(s, x, jerk, lo, true, true);
 }
 
-/// [`backward_sweep`]; `shortcut` as in [`forward_sweep_with`].
+/// [`backward_sweep`]; `shortcut` and `predict` as in [`forward_sweep_with`].
 #[inline(always)]
-fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(usize, f64) -> f64, shortcut: bool) {
+fn backward_sweep_with(
+    s: &[f64],
+    x: &mut [f64],
+    jerk: f64,
+    mut lo: impl FnMut(usize, f64) -> f64,
+    shortcut: bool,
+    predict: bool,
+) {
     let n = x.len();
     if n < 2 {
         return;
@@ -310,8 +430,11 @@ fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(u
         };
         if current < b0 {
             let keeps = |mid: f64| mid >= bound(mid);
-            let (ok, bad) = within_factor_two(b0, current, keeps);
-            let ok = bisect(ok, bad, sweep_bisections(ok - bad, next_acc - ok), keeps);
+            // The forward form in `-a` (see `flip_estimate`): `-a <= max(-a_next + J t, J t / 2)`.
+            let probes = predict_probes(predict, jerk, || flip_estimate(h, x1, root1, -next_acc, next_tau, jerk))
+                .map(|(a, w)| (-a + w, -a - w));
+            let steps = |ok: f64, bad: f64| sweep_bisections(ok - bad, next_acc - ok);
+            let ok = solve_sweep(b0, current, keeps, steps, probes);
             // Braking later than the jerk bound asks is braking harder: keep within `lo`.
             let target = ok.max(lo(j, x1).min(0.0)).max(current);
             x[j] = (x1 - 2.0 * h * target).max(0.0).min(x[j]);
@@ -533,7 +656,9 @@ mod tests {
     }
 
     /// The sweeps' shortcut (no evaluation of the bound where the acceleration is within its
-    /// value at segment time 0) gives the bits of evaluating it at every node: random profiles
+    /// value at segment time 0) and their solve by probes ([`flip_estimate`], [`solve_sweep`]),
+    /// together and each alone, give the bits of evaluating the bound at every node and of the
+    /// bisection by the bound alone: random profiles
     /// of rises, drops, plateaus, zeros (stops inside, as after a lowered node) and near-equal
     /// neighbours, random steps (some zero, a stop's duplicated node) and jerk limits; the
     /// bisections run at some nodes and the shortcut skips many others.
@@ -566,21 +691,105 @@ mod tests {
             }
             let jerk = [50.0 * 0.95, 5.0, 1e4][case % 3];
             let lo = |j: usize, x_end: f64| -8.0 - (j as f64 * 0.01) - x_end;
+            // Both fast paths, each alone, and neither.
             let (mut fast, mut full) = (x.clone(), x.clone());
-            forward_sweep_with(&s, &mut fast, jerk, true);
-            forward_sweep_with(&s, &mut full, jerk, false);
+            let (mut shortcut_only, mut predict_only) = (x.clone(), x.clone());
+            forward_sweep_with(&s, &mut fast, jerk, true, true);
+            forward_sweep_with(&s, &mut full, jerk, false, false);
+            forward_sweep_with(&s, &mut shortcut_only, jerk, true, false);
+            forward_sweep_with(&s, &mut predict_only, jerk, false, true);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&fast), bits(&full), "forward, case {case}");
+            assert_eq!(bits(&shortcut_only), bits(&full), "forward, case {case}");
+            assert_eq!(bits(&predict_only), bits(&full), "forward, case {case}");
             let after_forward = fast.clone();
-            backward_sweep_with(&s, &mut fast, jerk, lo, true);
-            backward_sweep_with(&s, &mut full, jerk, lo, false);
+            backward_sweep_with(&s, &mut fast, jerk, lo, true, true);
+            backward_sweep_with(&s, &mut full, jerk, lo, false, false);
+            backward_sweep_with(&s, &mut shortcut_only, jerk, lo, true, false);
+            backward_sweep_with(&s, &mut predict_only, jerk, lo, false, true);
             assert_eq!(bits(&fast), bits(&full), "backward, case {case}");
+            assert_eq!(bits(&shortcut_only), bits(&full), "backward, case {case}");
+            assert_eq!(bits(&predict_only), bits(&full), "backward, case {case}");
             lowered += x.iter().zip(&after_forward).filter(|(a, b)| a != b).count();
             lowered += after_forward.iter().zip(&fast).filter(|(a, b)| a != b).count();
             total += 2 * n;
         }
         // The sweeps lower some nodes (the bisections run) and leave most alone.
         assert!(lowered > total / 50 && lowered < total / 2, "{lowered} of {total}");
+    }
+
+    /// [`solve_sweep`] with probes gives the bits of the solve by `keeps` alone, for the
+    /// sweeps' tests (forward and backward form, random nodes like the sweeps': near a stop,
+    /// mid-stretch, after a deceleration) with [`flip_estimate`]'s probes and with probes that are
+    /// wrong (shifted past the flip, swapped, NaN, a zero width) or so wide that midpoints fall
+    /// between them, where its fallback must act;
+    /// and the estimate's probes hold on nearly every sweep-like case (the fast path is taken).
+    #[test]
+    fn solve_by_probes_gives_the_bits_of_the_solve_by_the_test() {
+        let mut rng = SmallRng::seed_from_u64(0xbb67_ae85_84ca_a73b);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut verified, mut cases) = (0usize, 0usize);
+        for case in 0..40_000 {
+            let h = 0.004 * (0.05 + uniform());
+            let x = match case % 4 {
+                0 => 0.0,
+                1 => 1e-6 * uniform(),
+                _ => 4.0 * uniform(),
+            };
+            let root = x.sqrt();
+            let prev_acc = match case % 5 {
+                0 => 0.0,
+                1 => -3.0 * uniform(),
+                _ => 6.0 * (uniform() - 0.3),
+            };
+            let prev_tau = if case % 7 == 0 { 0.0 } else { 0.02 * uniform() };
+            let jerk = [47.5, 5.0, 1e4][case % 3];
+            let bound = |acc: f64| {
+                let t = 0.5 * (prev_tau + segment_time_with_root(h, root, x + 2.0 * h * acc));
+                f64::max(prev_acc + jerk * t, 0.5 * jerk * t)
+            };
+            // The forward form at `acc`, and the backward form of the same node at `-acc`.
+            let keeps = |mid: f64| mid <= bound(mid);
+            let keeps_backward = |mid: f64| -mid <= bound(-mid);
+            let current = bound(0.0) * (1.0 + 1e3 * uniform()) + 100.0 * uniform();
+            let b0 = bound(current);
+            let lowered = current > b0;
+            if !lowered {
+                continue;
+            }
+            let steps = |ok: f64, bad: f64| sweep_bisections(bad - ok, ok - prev_acc);
+            let steps_backward = |ok: f64, bad: f64| sweep_bisections(ok - bad, -prev_acc - ok);
+            let reference = solve_sweep(b0, current, keeps, steps, None);
+            let reference_backward = solve_sweep(-b0, -current, keeps_backward, steps_backward, None);
+            let estimate = flip_estimate(h, x, root, prev_acc, prev_tau, jerk);
+            cases += 1;
+            if let Some((a, w)) = estimate {
+                verified += usize::from(keeps(a - w) && !keeps(a + w));
+            }
+            let (a, w) = estimate.unwrap_or((b0, 0.0));
+            let wrong = uniform() * (current - b0);
+            for probes in [
+                Some((a - w, a + w)),
+                Some((a + w, a - w)),
+                Some((a - w + wrong, a + w + wrong)),
+                Some((a - w - wrong, a + w - wrong)),
+                Some((a, a)),
+                Some((f64::NAN, a + w)),
+                // Verified, but so wide that midpoints fall between them.
+                Some((b0, current)),
+                Some((a - 1e3 * w, a + 1e3 * w)),
+            ] {
+                let fast = solve_sweep(b0, current, keeps, steps, probes);
+                assert_eq!(fast.to_bits(), reference.to_bits(), "case {case}, probes {probes:?}");
+                let probes_backward = probes.map(|(ok, bad)| (-ok, -bad));
+                let fast = solve_sweep(-b0, -current, keeps_backward, steps_backward, probes_backward);
+                assert_eq!(fast.to_bits(), reference_backward.to_bits(), "backward, case {case}");
+            }
+        }
+        assert!(
+            cases > 20_000 && verified as f64 > 0.99 * cases as f64,
+            "{verified} of {cases}"
+        );
     }
 
     /// [`concave_pass`] before its roots and segment times got their own loops: one loop.
