@@ -381,10 +381,31 @@ fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool, predi
 /// decelerating harder than `lo(j, x_{j+1})`, the caller's most negative feasible acceleration
 /// for segment `j` ending at node `j + 1` at `x_{j+1}`.
 pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, lo: impl FnMut(usize, f64) -> f64) {
-    backward_sweep_with(s, x, jerk, lo, true, true);
+    backward_sweep_with(s, x, jerk, lo, true, true, None);
 }
 
-/// [`backward_sweep`]; `shortcut` and `predict` as in [`forward_sweep_with`].
+/// [`backward_sweep`] then [`concave_pass`], the concave pass taking every node's `√max(x, 0)`
+/// and every segment's time from the sweep, which computes them on its way (the same
+/// operations on the same final values, so the same bits as the two passes one after the
+/// other, tested) instead of a square root and a division per node again.
+pub fn backward_sweep_and_concave_pass(
+    s: &[f64],
+    x: &mut [f64],
+    jerk: f64,
+    lo: impl FnMut(usize, f64) -> f64,
+    buf: &mut JerkBuffers,
+) {
+    if x.len() < 3 {
+        backward_sweep(s, x, jerk, lo);
+        return;
+    }
+    backward_sweep_with(s, x, jerk, lo, true, true, Some(buf));
+    concave_pass_from_times(s, x, jerk, buf);
+}
+
+/// [`backward_sweep`]; `shortcut` and `predict` as in [`forward_sweep_with`]; `record` gets
+/// every node's final `√max(x, 0)` in `roots` and every segment's time from them in `taus`, as
+/// [`concave_pass`] computes them (for [`backward_sweep_and_concave_pass`]).
 #[inline(always)]
 fn backward_sweep_with(
     s: &[f64],
@@ -393,10 +414,17 @@ fn backward_sweep_with(
     mut lo: impl FnMut(usize, f64) -> f64,
     shortcut: bool,
     predict: bool,
+    mut record: Option<&mut JerkBuffers>,
 ) {
     let n = x.len();
     if n < 2 {
         return;
+    }
+    if let Some(buf) = record.as_deref_mut() {
+        buf.roots.clear();
+        buf.roots.resize(n, 0.0);
+        buf.taus.clear();
+        buf.taus.resize(n - 1, 0.0);
     }
     let mut next_acc = 0.0;
     let mut next_tau = 0.0;
@@ -406,6 +434,12 @@ fn backward_sweep_with(
         let h = s[j + 1] - s[j];
         if h <= 0.0 {
             carried_root = None;
+            if let Some(buf) = record.as_deref_mut() {
+                // Nothing moves `x_j` here (only segment j would): both ends are final.
+                let (root0, root1) = (x[j].max(0.0).sqrt(), x[j + 1].max(0.0).sqrt());
+                (buf.roots[j], buf.roots[j + 1]) = (root0, root1);
+                buf.taus[j] = segment_time_from_roots(h, root0, root1);
+            }
             continue;
         }
         let x1 = x[j + 1];
@@ -444,6 +478,11 @@ fn backward_sweep_with(
         let root0 = x[j].max(0.0).sqrt();
         next_tau = segment_time_from_roots(h, root1, root0);
         carried_root = Some(root0);
+        if let Some(buf) = record.as_deref_mut() {
+            // `root1 + root0` is `root0 + root1` (commutative): the concave pass's segment time.
+            (buf.roots[j], buf.roots[j + 1]) = (root0, root1);
+            buf.taus[j] = next_tau;
+        }
     }
 }
 
@@ -454,10 +493,6 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     if n < 3 {
         return;
     }
-    // Φ with slope (in acceleration units) rising by J T_j at every interior node.
-    buf.phi.clear();
-    buf.phi.resize(n, 0.0);
-    let mut slope = 0.0;
     // Each node's root once (segment j's end is segment j + 1's start), and each segment's time,
     // before the serial sum: the same operations on the same values as in one loop.
     buf.roots.clear();
@@ -470,6 +505,16 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
             .zip(roots.windows(2))
             .map(|(s, r)| segment_time_from_roots(s[1] - s[0], r[0], r[1])),
     );
+    concave_pass_from_times(s, x, jerk, buf);
+}
+
+/// [`concave_pass`] with `buf.taus` holding the segment times of `x` (`n - 1` of them, `n >= 3`).
+fn concave_pass_from_times(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) {
+    let n = x.len();
+    // Φ with slope (in acceleration units) rising by J T_j at every interior node.
+    buf.phi.clear();
+    buf.phi.resize(n, 0.0);
+    let mut slope = 0.0;
     let taus = &buf.taus[..n - 1];
     let mut prev_tau = taus[0];
     for j in 1..n {
@@ -703,10 +748,10 @@ mod tests {
             assert_eq!(bits(&shortcut_only), bits(&full), "forward, case {case}");
             assert_eq!(bits(&predict_only), bits(&full), "forward, case {case}");
             let after_forward = fast.clone();
-            backward_sweep_with(&s, &mut fast, jerk, lo, true, true);
-            backward_sweep_with(&s, &mut full, jerk, lo, false, false);
-            backward_sweep_with(&s, &mut shortcut_only, jerk, lo, true, false);
-            backward_sweep_with(&s, &mut predict_only, jerk, lo, false, true);
+            backward_sweep_with(&s, &mut fast, jerk, lo, true, true, None);
+            backward_sweep_with(&s, &mut full, jerk, lo, false, false, None);
+            backward_sweep_with(&s, &mut shortcut_only, jerk, lo, true, false, None);
+            backward_sweep_with(&s, &mut predict_only, jerk, lo, false, true, None);
             assert_eq!(bits(&fast), bits(&full), "backward, case {case}");
             assert_eq!(bits(&shortcut_only), bits(&full), "backward, case {case}");
             assert_eq!(bits(&predict_only), bits(&full), "backward, case {case}");
@@ -859,6 +904,50 @@ mod tests {
             lowered += x.iter().zip(&fast).filter(|(a, b)| a != b).count();
         }
         assert!(lowered > 10_000, "{lowered}");
+    }
+
+    /// [`backward_sweep_and_concave_pass`] gives the bits of [`backward_sweep`] then
+    /// [`concave_pass`]: random profiles (stops inside, plateaus, negative values, zero-length
+    /// segments, also at either end) after a forward sweep, at three jerk limits; both passes
+    /// lower nodes.
+    #[test]
+    fn backward_and_concave_in_one_give_the_bits_of_the_two_passes() {
+        let mut rng = SmallRng::seed_from_u64(0x510e_527f_ade6_82d1);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut buf, mut buf_ref) = (JerkBuffers::default(), JerkBuffers::default());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (mut lowered_backward, mut lowered_concave) = (0, 0);
+        for case in 0..3_000 {
+            let n = 2 + case % 300;
+            let mut s = vec![0.0];
+            for k in 1..n {
+                let zero = uniform() < 0.02 || (case % 7 == 0 && (k == 1 || k == n - 1));
+                let step = if zero { 0.0 } else { 0.004 * (0.2 + uniform()) };
+                s.push(s[s.len() - 1] + step);
+            }
+            let mut x: Vec<f64> = (0..n)
+                .map(|_| match (uniform() * 20.0) as usize {
+                    0 => 0.0,
+                    1 => -1e-3 * uniform(),
+                    _ => 4.0 * uniform(),
+                })
+                .collect();
+            let jerk = [47.5, 5.0, 1e4][case % 3];
+            forward_sweep(&s, &mut x, jerk);
+            let lo = |j: usize, x_end: f64| -8.0 - (j as f64 * 0.01) - x_end;
+            let (mut fast, mut reference) = (x.clone(), x.clone());
+            backward_sweep_and_concave_pass(&s, &mut fast, jerk, lo, &mut buf);
+            backward_sweep(&s, &mut reference, jerk, lo);
+            let after_backward = reference.clone();
+            concave_pass(&s, &mut reference, jerk, &mut buf_ref);
+            assert_eq!(bits(&fast), bits(&reference), "case {case}");
+            lowered_backward += x.iter().zip(&after_backward).filter(|(a, b)| a != b).count();
+            lowered_concave += after_backward.iter().zip(&reference).filter(|(a, b)| a != b).count();
+        }
+        assert!(
+            lowered_backward > 1_000 && lowered_concave > 1_000,
+            "{lowered_backward} {lowered_concave}"
+        );
     }
 
     /// A trapezoid-like profile with a dip: the three passes bring the node jerk under the limit

@@ -885,6 +885,14 @@ pub struct MotionWorkspace {
     // Jerk limiting: the profile before a round, and the concave pass's buffers.
     jerk_before: Vec<f64>,
     jerk_buffers: crate::jerk::JerkBuffers,
+    /// Per stretch: the last jerk round left it unchanged, so later rounds skip it.
+    jerk_settled: Vec<bool>,
+    /// Tests: run every jerk round on every stretch (the code the skip replaced), and count the
+    /// stretches the skip saved.
+    #[cfg(test)]
+    jerk_every_stretch: bool,
+    #[cfg(test)]
+    jerk_stretches_skipped: usize,
     bounds_cache: BoundsCache,
     /// The joint acceleration bounds of every grid node as [`JointAccelCoefficients`].
     accel_coefficients: JointAccelCoefficients,
@@ -1729,30 +1737,56 @@ impl<'a> MotionPlanner<'a> {
     /// forward and backward jerk sweeps and the concave pass on every stretch, each followed by
     /// the acceleration passes (which restore any acceleration bound a lowered node may have
     /// left), until those passes lower no node by more than [`JERK_CONVERGED`] or after
-    /// [`JERK_ROUNDS`]. Every pass only lowers `ṡ`, so speed limits stay met.
+    /// [`JERK_ROUNDS`]. Every pass only lowers `ṡ`, so speed limits stay met. A stretch that a
+    /// round left bit for bit unchanged is skipped from then on (its next rounds would give the
+    /// same bits again).
     fn limit_jerk(&self, ws: &mut MotionWorkspace) {
         let jerk = self.options.tcp_jerk_m_s3 * JERK_PLANNING_FRACTION;
         let mut x = std::mem::take(&mut ws.grid_x);
         let mut buf = std::mem::take(&mut ws.jerk_buffers);
         let top = x.iter().copied().fold(0.0, f64::max);
+        let mut settled = std::mem::take(&mut ws.jerk_settled);
+        settled.clear();
+        settled.resize(ws.grid_stops.len(), false);
         for _ in 0..JERK_ROUNDS {
             ws.jerk_before.clear();
             ws.jerk_before.extend_from_slice(&x);
             let mut cache = std::mem::take(&mut ws.bounds_cache);
-            for &(a, b) in &ws.grid_stops {
+            for (&(a, b), &settled) in ws.grid_stops.iter().zip(&settled) {
+                #[cfg(test)]
+                let settled = settled && !ws.jerk_every_stretch;
+                if settled {
+                    #[cfg(test)]
+                    {
+                        ws.jerk_stretches_skipped += 1;
+                    }
+                    continue;
+                }
                 let s = &ws.grid_s[a..=b];
                 crate::jerk::forward_sweep(s, &mut x[a..=b], jerk);
-                crate::jerk::backward_sweep(s, &mut x[a..=b], jerk, |j, x_end| {
-                    self.accel_bounds_cached(ws, &mut cache, a + j + 1, x_end).0
-                });
-                crate::jerk::concave_pass(s, &mut x[a..=b], jerk, &mut buf);
+                crate::jerk::backward_sweep_and_concave_pass(
+                    s,
+                    &mut x[a..=b],
+                    jerk,
+                    |j, x_end| self.accel_bounds_cached(ws, &mut cache, a + j + 1, x_end).0,
+                    &mut buf,
+                );
             }
             ws.bounds_cache = cache;
             std::mem::swap(&mut ws.grid_x, &mut x);
             let before = std::mem::take(&mut ws.jerk_before);
             let lowered = self.acceleration_passes_where_changed(ws, Some(&before));
-            ws.jerk_before = before;
             std::mem::swap(&mut ws.grid_x, &mut x);
+            // A stretch this round left bit for bit as it was gets the same input next round,
+            // so the same output: it is settled. (Stretches do not reach each other: the passes
+            // keep the stops at 0, which bounds both sides.)
+            for (&(a, b), settled) in ws.grid_stops.iter().zip(settled.iter_mut()) {
+                *settled = x[a..=b]
+                    .iter()
+                    .zip(&before[a..=b])
+                    .all(|(x, b)| x.to_bits() == b.to_bits());
+            }
+            ws.jerk_before = before;
             // The jerk passes' bounds only loosen as the profile drops: when the acceleration
             // passes leave it (all but) unchanged, another round would change nothing.
             if lowered <= JERK_CONVERGED * top {
@@ -1761,6 +1795,7 @@ impl<'a> MotionPlanner<'a> {
         }
         ws.grid_x = x;
         ws.jerk_buffers = buf;
+        ws.jerk_settled = settled;
     }
 
     /// Which limit bounds the path speed at node `j` most: the programmed speed, an axis's speed
@@ -1898,6 +1933,55 @@ impl<'a> MotionPlanner<'a> {
 mod tests {
     use super::*;
     use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    /// Skipping the stretches a jerk round left unchanged gives the bits of running every round
+    /// on every stretch: the ISO cube on the bundled robot at placements across its reach and
+    /// three speeds, every node's `ṡ²` and time and every sample; some rounds skip stretches.
+    #[test]
+    fn settled_stretches_skipped_give_the_bits_of_every_round() {
+        let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let robot = ps_model::load_urdf(
+            &repo.join("robots/irb1600/irb1600_10_12.urdf"),
+            &ps_model::UrdfOptions::default(),
+        )
+        .unwrap();
+        let drives = ps_model::Drives::load(&repo.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
+        let (ik, limits) = (ArmIk::for_robot(&robot), JointLimits::new(&robot, Some(&drives)));
+        let tool = ps_model::Tool::bundled_default();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (mut planned, mut skipped) = (0, 0);
+        for speed in [crate::Speed::Tcp(1.0), crate::Speed::Tcp(0.5), crate::Speed::Max] {
+            let spec = crate::PathSpec::bundled_iso_cube().with_speed(speed);
+            let path = GeometricPath::new(&spec).unwrap();
+            let planner =
+                MotionPlanner::new(&path, &ik, &limits, &tool.tcp_in_flange, MotionOptions::default()).unwrap();
+            for k in 0..60 {
+                let at = [
+                    0.45 + 0.1 * (k % 5) as f64,
+                    -0.6 + 0.3 * ((k / 5) % 5) as f64,
+                    0.2 + 0.25 * (k / 25) as f64,
+                ];
+                let wobj = crate::work_object_pose(at, 0.0);
+                let (mut fast, mut reference) = (MotionWorkspace::default(), MotionWorkspace::default());
+                reference.jerk_every_stretch = true;
+                let (a, b) = (planner.plan(&wobj, &mut fast), planner.plan(&wobj, &mut reference));
+                assert_eq!(a.is_ok(), b.is_ok(), "{at:?}");
+                if a.is_err() {
+                    continue;
+                }
+                planned += 1;
+                skipped += fast.jerk_stretches_skipped;
+                assert_eq!(reference.jerk_stretches_skipped, 0);
+                assert_eq!(bits(&fast.grid_x), bits(&reference.grid_x), "{at:?}");
+                assert_eq!(bits(&fast.grid_t), bits(&reference.grid_t), "{at:?}");
+                assert_eq!(bits(&fast.q), bits(&reference.q), "{at:?}");
+            }
+        }
+        assert!(
+            planned > 20 && skipped > 0,
+            "{planned} planned, {skipped} stretches skipped"
+        );
+    }
 
     /// The loop of [`narrow`]s that [`joint_accel_bounds`] replaces, early exit and all.
     fn narrow_loop(
