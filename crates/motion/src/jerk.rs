@@ -78,7 +78,13 @@ fn segment_time_from_roots(h: f64, root_a: f64, root_b: f64) -> f64 {
 /// are a quarter faster). The same midpoints, tested the same way, as halving one level at a
 /// time: the same result bit for bit.
 #[inline]
-fn bisect(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> f64 {
+fn bisect(ok: f64, bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> f64 {
+    bisect_bracket(ok, bad, steps, keeps).0
+}
+
+/// [`bisect`], returning the final bracket (`ok`, `bad`).
+#[inline(always)]
+fn bisect_bracket(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> (f64, f64) {
     let mut left = steps;
     while left >= 3 {
         // Level 1 at `m`; level 2 at `a` (m kept: ok = m) or `b` (not: bad = m); level 3 at
@@ -128,9 +134,11 @@ fn bisect(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) 
         let mid = 0.5 * (ok + bad);
         if keeps(mid) {
             ok = mid;
+        } else {
+            bad = mid;
         }
     }
-    ok
+    (ok, bad)
 }
 
 /// Most arithmetic halvings of a sweep's bracket ([`sweep_bisections`]): past 52 an `f64`
@@ -266,14 +274,21 @@ fn flip_estimate(h: f64, x: f64, root: f64, prev_acc: f64, prev_tau: f64, jerk: 
     (a.is_finite() && half_width.is_finite()).then_some((a, half_width))
 }
 
+/// Magnitudes of a bracket's ends (m/s²) that [`solve_sweep`] decides by its probes: between
+/// `1/PROBE_RANGE` and `PROBE_RANGE`.
+const PROBE_RANGE: f64 = 1e100;
+
 /// The sweeps' solve for the bound: [`within_factor_two`], then [`bisect`] for `steps(ok, bad)`
 /// halvings, from `ok` (where `keeps` holds) to `bad`. `keeps` must be monotone: true on `ok`'s
 /// side of one point, false beyond it (the sweeps' tests are: every rounding in them is
 /// monotone). `probes` = (`ok_probe`, `bad_probe`) around where `keeps` flips: when `keeps` holds
-/// at `ok_probe` and not at `bad_probe`, every midpoint outside the two is decided by which side
-/// of them it lies, the same answer as `keeps` (monotone), without its square root and division;
-/// if a midpoint falls between them the solve is repeated with `keeps` throughout. The result is
-/// that of `keeps` alone, bit for bit (tested).
+/// at `ok_probe` and not at `bad_probe`, the solve runs with the test "on `ok_probe`'s side of
+/// it", which agrees with `keeps` (monotone) at every midpoint outside the two probes, without
+/// its square root and division. A midpoint between them would become the bracket's `bad` end
+/// (the test fails there) and the bracket never grows again (a midpoint of `ok` and `bad` is
+/// not beyond `bad` after rounding), so a final `bad` end not beyond `bad_probe` is the only sign
+/// of one: then the solve is repeated with `keeps` throughout. The result is that of `keeps`
+/// alone, bit for bit (tested).
 #[inline(always)]
 fn solve_sweep(
     ok: f64,
@@ -282,22 +297,24 @@ fn solve_sweep(
     steps: impl Fn(f64, f64) -> usize,
     probes: Option<(f64, f64)>,
 ) -> f64 {
+    // Within this range the brackets' products and square roots neither overflow nor
+    // underflow (where a geometric midpoint could round beyond `bad`).
+    let moderate = |v: f64| v.abs() > PROBE_RANGE.recip() && v.abs() < PROBE_RANGE;
     if let Some((ok_probe, bad_probe)) = probes {
-        if keeps(ok_probe) && !keeps(bad_probe) {
-            let rising = ok_probe < bad_probe;
-            let between = std::cell::Cell::new(false);
-            let by_probes = |mid: f64| {
-                let (keeps, inside) = if rising {
-                    (mid <= ok_probe, mid > ok_probe && mid < bad_probe)
-                } else {
-                    (mid >= ok_probe, mid < ok_probe && mid > bad_probe)
-                };
-                between.set(between.get() | inside);
-                keeps
+        if moderate(ok) && moderate(bad) && keeps(ok_probe) && !keeps(bad_probe) {
+            let (result, bad_end) = if ok_probe < bad_probe {
+                let (ok, bad) = within_factor_two(ok, bad, |mid| mid <= ok_probe);
+                bisect_bracket(ok, bad, steps(ok, bad), |mid| mid <= ok_probe)
+            } else {
+                let (ok, bad) = within_factor_two(ok, bad, |mid| mid >= ok_probe);
+                bisect_bracket(ok, bad, steps(ok, bad), |mid| mid >= ok_probe)
             };
-            let (ok, bad) = within_factor_two(ok, bad, by_probes);
-            let result = bisect(ok, bad, steps(ok, bad), by_probes);
-            if !between.get() {
+            let clear = if ok_probe < bad_probe {
+                bad_end >= bad_probe
+            } else {
+                bad_end <= bad_probe
+            };
+            if clear {
                 return result;
             }
         }
@@ -629,6 +646,12 @@ mod tests {
             assert_eq!(
                 bisect(a, b, steps, jerk_bound).to_bits(),
                 bisect_one_level(a, b, steps, jerk_bound).to_bits()
+            );
+            // The bracket's other end too (solve_sweep reads it), against the one-level run
+            // that returns its `bad` end (the `ok` end of the negated test, swapped).
+            assert_eq!(
+                bisect_bracket(a, b, steps, jerk_bound).1.to_bits(),
+                bisect_one_level(b, a, steps, |v| !jerk_bound(v)).to_bits()
             );
             assert_eq!(
                 bisect(a, b, steps, wiggle).to_bits(),
