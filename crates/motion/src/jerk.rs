@@ -219,9 +219,11 @@ fn within_factor_two(mut ok: f64, mut bad: f64, keeps: impl Fn(f64) -> bool) -> 
 /// of the root; from its starting bound that takes a handful).
 const NEWTON_STEPS: usize = 64;
 
-/// Relative size of the last Newton step at which [`flip_estimate`] stops: the next one would
-/// be below `2^-72` of the root (quadratic convergence), far below the probes' width.
-const NEWTON_TOLERANCE: f64 = 1.0 / (1u64 << 36) as f64;
+/// Relative size of the last Newton step at which [`flip_estimate`] stops. The cubic's error
+/// after a step `δ` is at most `(3 u + r) δ² / (4 u²)` (`F'' = 6 u + 2 r`, `F' >= 2 u²`, `r = √x`),
+/// so below `2^-40 max(u, r)` here: in the acceleration (`Δa ≈ u Δu / h`, `u² <= x + 2 h |a|`)
+/// within `2^-39` of the test's scale, far inside the probes' `2^-32` of it.
+const NEWTON_TOLERANCE: f64 = 1.0 / (1u64 << 20) as f64;
 
 /// Half-width of the probes around [`flip_estimate`]'s root, relative to the scale of the
 /// terms of the sweep's test (`|a| + |a_prev| + |x|/h`): wide against the estimate's rounding
