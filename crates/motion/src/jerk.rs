@@ -78,7 +78,13 @@ fn segment_time_from_roots(h: f64, root_a: f64, root_b: f64) -> f64 {
 /// are a quarter faster). The same midpoints, tested the same way, as halving one level at a
 /// time: the same result bit for bit.
 #[inline]
-fn bisect(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> f64 {
+fn bisect(ok: f64, bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> f64 {
+    bisect_bracket(ok, bad, steps, keeps).0
+}
+
+/// [`bisect`], returning the final bracket (`ok`, `bad`).
+#[inline(always)]
+fn bisect_bracket(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) -> (f64, f64) {
     let mut left = steps;
     while left >= 3 {
         // Level 1 at `m`; level 2 at `a` (m kept: ok = m) or `b` (not: bad = m); level 3 at
@@ -128,9 +134,11 @@ fn bisect(mut ok: f64, mut bad: f64, steps: usize, keeps: impl Fn(f64) -> bool) 
         let mid = 0.5 * (ok + bad);
         if keeps(mid) {
             ok = mid;
+        } else {
+            bad = mid;
         }
     }
-    ok
+    (ok, bad)
 }
 
 /// Most arithmetic halvings of a sweep's bracket ([`sweep_bisections`]): past 52 an `f64`
@@ -207,15 +215,137 @@ fn within_factor_two(mut ok: f64, mut bad: f64, keeps: impl Fn(f64) -> bool) -> 
     (ok, bad)
 }
 
-/// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
-pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
-    forward_sweep_with(s, x, jerk, true);
+/// Newton steps of [`flip_estimate`] at most (it stops once a step is below [`NEWTON_TOLERANCE`]
+/// of the root; from its starting bound that takes a handful).
+const NEWTON_STEPS: usize = 64;
+
+/// Relative size of the last Newton step at which [`flip_estimate`] stops. The cubic's error
+/// after a step `δ` is at most `(3 u + r) δ² / (4 u²)` (`F'' = 6 u + 2 r`, `F' >= 2 u²`, `r = √x`),
+/// so below `2^-40 max(u, r)` here: in the acceleration (`Δa ≈ u Δu / h`, `u² <= x + 2 h |a|`)
+/// within `2^-39` of the test's scale, far inside the probes' `2^-32` of it.
+const NEWTON_TOLERANCE: f64 = 1.0 / (1u64 << 20) as f64;
+
+/// Half-width of the probes around [`flip_estimate`]'s root, relative to the scale of the
+/// terms of the sweep's test (`|a| + |a_prev| + |x|/h`): wide against the estimate's rounding
+/// (a few ulps of those terms, below `2^-45` of them) and against how far the test's own
+/// roundings move its flip, narrow against the bisection's last bracket (1/256 of the node's
+/// acceleration step), so that almost no midpoint falls between the probes.
+const PROBE_HALF_WIDTH: f64 = 1.0 / (1u64 << 32) as f64;
+
+/// The acceleration `a` at which a sweep's test `a <= max(a_prev + J t(a), J t(a) / 2)` flips,
+/// with `t(a) = (τ_prev + 2 h / (√x + √(x + 2 h a))) / 2` (the forward sweep as written; the
+/// backward sweep is the same with `-a`), and a half-width for probes around it; `None` when it
+/// is not finite. An estimate only: [`solve_sweep`] checks the test on both probes before it
+/// trusts them, so its result never depends on this being right.
+///
+/// With `u = √(x + 2 h a)` each branch `a = C + J' h / (√x + u)` (`C = a_prev + J τ_prev / 2`,
+/// `J' = J`; or `C = J τ_prev / 4`, `J' = J / 2`) is the cubic `(u + √x)(u² - D) = K`, `D = x + 2
+/// h C`, `K = 2 J' h²`, increasing and convex for `u > √max(D, 0)`; Newton's method from an
+/// upper bound of its root descends to it. The test's right side is the larger branch, so its
+/// flip is the larger of the two roots (the second only matters when `a_prev < 0`).
+#[inline]
+fn flip_estimate(h: f64, x: f64, root: f64, prev_acc: f64, prev_tau: f64, jerk: f64) -> Option<(f64, f64)> {
+    let branch = |c: f64, j: f64| {
+        let d = x + 2.0 * h * c;
+        let k = 2.0 * j * h * h;
+        let s = d.max(0.0).sqrt();
+        // Upper bounds of the root: at u = s + k / (2 s (s + √x)) and at u = s + ∛k the cubic's
+        // left side is at least k (the cube root only where the first is poor, near a stop).
+        let mut step = k / (2.0 * s * (s + root));
+        if step > s || step.is_nan() {
+            step = step.min(k.cbrt());
+        }
+        let mut u = s + step;
+        for _ in 0..NEWTON_STEPS {
+            let e = u * u - d;
+            let du = ((u + root) * e - k) / (e + 2.0 * u * (u + root));
+            u -= du;
+            // Stops on a step that is small, negative (rounding at the root) or NaN.
+            let descending = du > u * NEWTON_TOLERANCE;
+            if !descending {
+                break;
+            }
+        }
+        (u * u - x) / (2.0 * h)
+    };
+    let mut a = branch(prev_acc + 0.5 * jerk * prev_tau, jerk);
+    if prev_acc < 0.0 {
+        a = a.max(branch(0.25 * jerk * prev_tau, 0.5 * jerk));
+    }
+    let half_width = (a.abs() + prev_acc.abs() + x.abs() / h) * PROBE_HALF_WIDTH;
+    (a.is_finite() && half_width.is_finite()).then_some((a, half_width))
 }
 
-/// [`forward_sweep`]; `shortcut` false evaluates the bound at every node (the code the shortcut
-/// replaced, kept for the test that both give the same bits).
+/// Magnitudes of a bracket's ends (m/s²) that [`solve_sweep`] decides by its probes: between
+/// `1/PROBE_RANGE` and `PROBE_RANGE`.
+const PROBE_RANGE: f64 = 1e100;
+
+/// The sweeps' solve for the bound: [`within_factor_two`], then [`bisect`] for `steps(ok, bad)`
+/// halvings, from `ok` (where `keeps` holds) to `bad`. `keeps` must be monotone: true on `ok`'s
+/// side of one point, false beyond it (the sweeps' tests are: every rounding in them is
+/// monotone). `probes` = (`ok_probe`, `bad_probe`) around where `keeps` flips: when `keeps` holds
+/// at `ok_probe` and not at `bad_probe`, the solve runs with the test "on `ok_probe`'s side of
+/// it", which agrees with `keeps` (monotone) at every midpoint outside the two probes, without
+/// its square root and division. A midpoint between them would become the bracket's `bad` end
+/// (the test fails there) and the bracket never grows again (a midpoint of `ok` and `bad` is
+/// not beyond `bad` after rounding), so a final `bad` end not beyond `bad_probe` is the only sign
+/// of one: then the solve is repeated with `keeps` throughout. The result is that of `keeps`
+/// alone, bit for bit (tested).
 #[inline(always)]
-fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
+fn solve_sweep(
+    ok: f64,
+    bad: f64,
+    keeps: impl Fn(f64) -> bool,
+    steps: impl Fn(f64, f64) -> usize,
+    probes: Option<(f64, f64)>,
+) -> f64 {
+    // Within this range the brackets' products and square roots neither overflow nor
+    // underflow (where a geometric midpoint could round beyond `bad`).
+    let moderate = |v: f64| v.abs() > PROBE_RANGE.recip() && v.abs() < PROBE_RANGE;
+    if let Some((ok_probe, bad_probe)) = probes {
+        if moderate(ok) && moderate(bad) && keeps(ok_probe) && !keeps(bad_probe) {
+            let (result, bad_end) = if ok_probe < bad_probe {
+                let (ok, bad) = within_factor_two(ok, bad, |mid| mid <= ok_probe);
+                bisect_bracket(ok, bad, steps(ok, bad), |mid| mid <= ok_probe)
+            } else {
+                let (ok, bad) = within_factor_two(ok, bad, |mid| mid >= ok_probe);
+                bisect_bracket(ok, bad, steps(ok, bad), |mid| mid >= ok_probe)
+            };
+            let clear = if ok_probe < bad_probe {
+                bad_end >= bad_probe
+            } else {
+                bad_end <= bad_probe
+            };
+            if clear {
+                return result;
+            }
+        }
+    }
+    let (ok, bad) = within_factor_two(ok, bad, &keeps);
+    bisect(ok, bad, steps(ok, bad), &keeps)
+}
+
+/// [`flip_estimate`] where the sweeps may use it (`predict`, and a positive finite jerk limit,
+/// under which their tests are monotone: with a jerk of 0 or infinity `J t` can be NaN).
+#[inline(always)]
+fn predict_probes(predict: bool, jerk: f64, estimate: impl FnOnce() -> Option<(f64, f64)>) -> Option<(f64, f64)> {
+    if predict && jerk > 0.0 && jerk.is_finite() {
+        estimate()
+    } else {
+        None
+    }
+}
+
+/// Limits rises of acceleration to `jerk` (see the module doc) by lowering `x` after them.
+pub fn forward_sweep(s: &[f64], x: &mut [f64], jerk: f64) {
+    forward_sweep_with(s, x, jerk, true, true);
+}
+
+/// [`forward_sweep`]; `shortcut` false evaluates the bound at every node, `predict` false solves
+/// without [`flip_estimate`]'s probes (the code each replaced, kept for the tests that both give
+/// the same bits).
+#[inline(always)]
+fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool, predict: bool) {
     let n = x.len();
     if n < 2 {
         return;
@@ -252,8 +382,10 @@ fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
         if current > b0 {
             // bound() falls as acc grows (shorter segment): b0 meets it, `current` does not.
             let keeps = |mid: f64| mid <= bound(mid);
-            let (ok, bad) = within_factor_two(b0, current, keeps);
-            acc = bisect(ok, bad, sweep_bisections(bad - ok, ok - prev_acc), keeps);
+            let probes = predict_probes(predict, jerk, || flip_estimate(h, x0, root0, prev_acc, prev_tau, jerk))
+                .map(|(a, w)| (a - w, a + w));
+            let steps = |ok: f64, bad: f64| sweep_bisections(bad - ok, ok - prev_acc);
+            acc = solve_sweep(b0, current, keeps, steps, probes);
             x[j + 1] = (x0 + 2.0 * h * acc).max(0.0).min(x[j + 1]);
             acc = (x[j + 1] - x0) / (2.0 * h);
         }
@@ -268,15 +400,50 @@ fn forward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, shortcut: bool) {
 /// decelerating harder than `lo(j, x_{j+1})`, the caller's most negative feasible acceleration
 /// for segment `j` ending at node `j + 1` at `x_{j+1}`.
 pub fn backward_sweep(s: &[f64], x: &mut [f64], jerk: f64, lo: impl FnMut(usize, f64) -> f64) {
-    backward_sweep_with(s, x, jerk, lo, true);
+    backward_sweep_with(s, x, jerk, lo, true, true, None);
 }
 
-/// [`backward_sweep`]; `shortcut` as in [`forward_sweep_with`].
+/// [`backward_sweep`] then [`concave_pass`], the concave pass taking every node's `√max(x, 0)`
+/// and every segment's time from the sweep, which computes them on its way (the same
+/// operations on the same final values, so the same bits as the two passes one after the
+/// other, tested) instead of a square root and a division per node again.
+pub fn backward_sweep_and_concave_pass(
+    s: &[f64],
+    x: &mut [f64],
+    jerk: f64,
+    lo: impl FnMut(usize, f64) -> f64,
+    buf: &mut JerkBuffers,
+) {
+    if x.len() < 3 {
+        backward_sweep(s, x, jerk, lo);
+        return;
+    }
+    backward_sweep_with(s, x, jerk, lo, true, true, Some(buf));
+    concave_pass_from_times(s, x, jerk, buf);
+}
+
+/// [`backward_sweep`]; `shortcut` and `predict` as in [`forward_sweep_with`]; `record` gets
+/// every node's final `√max(x, 0)` in `roots` and every segment's time from them in `taus`, as
+/// [`concave_pass`] computes them (for [`backward_sweep_and_concave_pass`]).
 #[inline(always)]
-fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(usize, f64) -> f64, shortcut: bool) {
+fn backward_sweep_with(
+    s: &[f64],
+    x: &mut [f64],
+    jerk: f64,
+    mut lo: impl FnMut(usize, f64) -> f64,
+    shortcut: bool,
+    predict: bool,
+    mut record: Option<&mut JerkBuffers>,
+) {
     let n = x.len();
     if n < 2 {
         return;
+    }
+    if let Some(buf) = record.as_deref_mut() {
+        buf.roots.clear();
+        buf.roots.resize(n, 0.0);
+        buf.taus.clear();
+        buf.taus.resize(n - 1, 0.0);
     }
     let mut next_acc = 0.0;
     let mut next_tau = 0.0;
@@ -286,6 +453,12 @@ fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(u
         let h = s[j + 1] - s[j];
         if h <= 0.0 {
             carried_root = None;
+            if let Some(buf) = record.as_deref_mut() {
+                // Nothing moves `x_j` here (only segment j would): both ends are final.
+                let (root0, root1) = (x[j].max(0.0).sqrt(), x[j + 1].max(0.0).sqrt());
+                (buf.roots[j], buf.roots[j + 1]) = (root0, root1);
+                buf.taus[j] = segment_time_from_roots(h, root0, root1);
+            }
             continue;
         }
         let x1 = x[j + 1];
@@ -310,8 +483,11 @@ fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(u
         };
         if current < b0 {
             let keeps = |mid: f64| mid >= bound(mid);
-            let (ok, bad) = within_factor_two(b0, current, keeps);
-            let ok = bisect(ok, bad, sweep_bisections(ok - bad, next_acc - ok), keeps);
+            // The forward form in `-a` (see `flip_estimate`): `-a <= max(-a_next + J t, J t / 2)`.
+            let probes = predict_probes(predict, jerk, || flip_estimate(h, x1, root1, -next_acc, next_tau, jerk))
+                .map(|(a, w)| (-a + w, -a - w));
+            let steps = |ok: f64, bad: f64| sweep_bisections(ok - bad, next_acc - ok);
+            let ok = solve_sweep(b0, current, keeps, steps, probes);
             // Braking later than the jerk bound asks is braking harder: keep within `lo`.
             let target = ok.max(lo(j, x1).min(0.0)).max(current);
             x[j] = (x1 - 2.0 * h * target).max(0.0).min(x[j]);
@@ -321,6 +497,11 @@ fn backward_sweep_with(s: &[f64], x: &mut [f64], jerk: f64, mut lo: impl FnMut(u
         let root0 = x[j].max(0.0).sqrt();
         next_tau = segment_time_from_roots(h, root1, root0);
         carried_root = Some(root0);
+        if let Some(buf) = record.as_deref_mut() {
+            // `root1 + root0` is `root0 + root1` (commutative): the concave pass's segment time.
+            (buf.roots[j], buf.roots[j + 1]) = (root0, root1);
+            buf.taus[j] = next_tau;
+        }
     }
 }
 
@@ -331,10 +512,6 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
     if n < 3 {
         return;
     }
-    // Φ with slope (in acceleration units) rising by J T_j at every interior node.
-    buf.phi.clear();
-    buf.phi.resize(n, 0.0);
-    let mut slope = 0.0;
     // Each node's root once (segment j's end is segment j + 1's start), and each segment's time,
     // before the serial sum: the same operations on the same values as in one loop.
     buf.roots.clear();
@@ -347,6 +524,16 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
             .zip(roots.windows(2))
             .map(|(s, r)| segment_time_from_roots(s[1] - s[0], r[0], r[1])),
     );
+    concave_pass_from_times(s, x, jerk, buf);
+}
+
+/// [`concave_pass`] with `buf.taus` holding the segment times of `x` (`n - 1` of them, `n >= 3`).
+fn concave_pass_from_times(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) {
+    let n = x.len();
+    // Φ with slope (in acceleration units) rising by J T_j at every interior node.
+    buf.phi.clear();
+    buf.phi.resize(n, 0.0);
+    let mut slope = 0.0;
     let taus = &buf.taus[..n - 1];
     let mut prev_tau = taus[0];
     for j in 1..n {
@@ -462,6 +649,12 @@ mod tests {
                 bisect(a, b, steps, jerk_bound).to_bits(),
                 bisect_one_level(a, b, steps, jerk_bound).to_bits()
             );
+            // The bracket's other end too (solve_sweep reads it), against the one-level run
+            // that returns its `bad` end (the `ok` end of the negated test, swapped).
+            assert_eq!(
+                bisect_bracket(a, b, steps, jerk_bound).1.to_bits(),
+                bisect_one_level(b, a, steps, |v| !jerk_bound(v)).to_bits()
+            );
             assert_eq!(
                 bisect(a, b, steps, wiggle).to_bits(),
                 bisect_one_level(a, b, steps, wiggle).to_bits()
@@ -533,7 +726,9 @@ mod tests {
     }
 
     /// The sweeps' shortcut (no evaluation of the bound where the acceleration is within its
-    /// value at segment time 0) gives the bits of evaluating it at every node: random profiles
+    /// value at segment time 0) and their solve by probes ([`flip_estimate`], [`solve_sweep`]),
+    /// together and each alone, give the bits of evaluating the bound at every node and of the
+    /// bisection by the bound alone: random profiles
     /// of rises, drops, plateaus, zeros (stops inside, as after a lowered node) and near-equal
     /// neighbours, random steps (some zero, a stop's duplicated node) and jerk limits; the
     /// bisections run at some nodes and the shortcut skips many others.
@@ -566,21 +761,105 @@ mod tests {
             }
             let jerk = [50.0 * 0.95, 5.0, 1e4][case % 3];
             let lo = |j: usize, x_end: f64| -8.0 - (j as f64 * 0.01) - x_end;
+            // Both fast paths, each alone, and neither.
             let (mut fast, mut full) = (x.clone(), x.clone());
-            forward_sweep_with(&s, &mut fast, jerk, true);
-            forward_sweep_with(&s, &mut full, jerk, false);
+            let (mut shortcut_only, mut predict_only) = (x.clone(), x.clone());
+            forward_sweep_with(&s, &mut fast, jerk, true, true);
+            forward_sweep_with(&s, &mut full, jerk, false, false);
+            forward_sweep_with(&s, &mut shortcut_only, jerk, true, false);
+            forward_sweep_with(&s, &mut predict_only, jerk, false, true);
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&fast), bits(&full), "forward, case {case}");
+            assert_eq!(bits(&shortcut_only), bits(&full), "forward, case {case}");
+            assert_eq!(bits(&predict_only), bits(&full), "forward, case {case}");
             let after_forward = fast.clone();
-            backward_sweep_with(&s, &mut fast, jerk, lo, true);
-            backward_sweep_with(&s, &mut full, jerk, lo, false);
+            backward_sweep_with(&s, &mut fast, jerk, lo, true, true, None);
+            backward_sweep_with(&s, &mut full, jerk, lo, false, false, None);
+            backward_sweep_with(&s, &mut shortcut_only, jerk, lo, true, false, None);
+            backward_sweep_with(&s, &mut predict_only, jerk, lo, false, true, None);
             assert_eq!(bits(&fast), bits(&full), "backward, case {case}");
+            assert_eq!(bits(&shortcut_only), bits(&full), "backward, case {case}");
+            assert_eq!(bits(&predict_only), bits(&full), "backward, case {case}");
             lowered += x.iter().zip(&after_forward).filter(|(a, b)| a != b).count();
             lowered += after_forward.iter().zip(&fast).filter(|(a, b)| a != b).count();
             total += 2 * n;
         }
         // The sweeps lower some nodes (the bisections run) and leave most alone.
         assert!(lowered > total / 50 && lowered < total / 2, "{lowered} of {total}");
+    }
+
+    /// [`solve_sweep`] with probes gives the bits of the solve by `keeps` alone, for the
+    /// sweeps' tests (forward and backward form, random nodes like the sweeps': near a stop,
+    /// mid-stretch, after a deceleration) with [`flip_estimate`]'s probes and with probes that are
+    /// wrong (shifted past the flip, swapped, NaN, a zero width) or so wide that midpoints fall
+    /// between them, where its fallback must act;
+    /// and the estimate's probes hold on nearly every sweep-like case (the fast path is taken).
+    #[test]
+    fn solve_by_probes_gives_the_bits_of_the_solve_by_the_test() {
+        let mut rng = SmallRng::seed_from_u64(0xbb67_ae85_84ca_a73b);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut verified, mut cases) = (0usize, 0usize);
+        for case in 0..40_000 {
+            let h = 0.004 * (0.05 + uniform());
+            let x = match case % 4 {
+                0 => 0.0,
+                1 => 1e-6 * uniform(),
+                _ => 4.0 * uniform(),
+            };
+            let root = x.sqrt();
+            let prev_acc = match case % 5 {
+                0 => 0.0,
+                1 => -3.0 * uniform(),
+                _ => 6.0 * (uniform() - 0.3),
+            };
+            let prev_tau = if case % 7 == 0 { 0.0 } else { 0.02 * uniform() };
+            let jerk = [47.5, 5.0, 1e4][case % 3];
+            let bound = |acc: f64| {
+                let t = 0.5 * (prev_tau + segment_time_with_root(h, root, x + 2.0 * h * acc));
+                f64::max(prev_acc + jerk * t, 0.5 * jerk * t)
+            };
+            // The forward form at `acc`, and the backward form of the same node at `-acc`.
+            let keeps = |mid: f64| mid <= bound(mid);
+            let keeps_backward = |mid: f64| -mid <= bound(-mid);
+            let current = bound(0.0) * (1.0 + 1e3 * uniform()) + 100.0 * uniform();
+            let b0 = bound(current);
+            let lowered = current > b0;
+            if !lowered {
+                continue;
+            }
+            let steps = |ok: f64, bad: f64| sweep_bisections(bad - ok, ok - prev_acc);
+            let steps_backward = |ok: f64, bad: f64| sweep_bisections(ok - bad, -prev_acc - ok);
+            let reference = solve_sweep(b0, current, keeps, steps, None);
+            let reference_backward = solve_sweep(-b0, -current, keeps_backward, steps_backward, None);
+            let estimate = flip_estimate(h, x, root, prev_acc, prev_tau, jerk);
+            cases += 1;
+            if let Some((a, w)) = estimate {
+                verified += usize::from(keeps(a - w) && !keeps(a + w));
+            }
+            let (a, w) = estimate.unwrap_or((b0, 0.0));
+            let wrong = uniform() * (current - b0);
+            for probes in [
+                Some((a - w, a + w)),
+                Some((a + w, a - w)),
+                Some((a - w + wrong, a + w + wrong)),
+                Some((a - w - wrong, a + w - wrong)),
+                Some((a, a)),
+                Some((f64::NAN, a + w)),
+                // Verified, but so wide that midpoints fall between them.
+                Some((b0, current)),
+                Some((a - 1e3 * w, a + 1e3 * w)),
+            ] {
+                let fast = solve_sweep(b0, current, keeps, steps, probes);
+                assert_eq!(fast.to_bits(), reference.to_bits(), "case {case}, probes {probes:?}");
+                let probes_backward = probes.map(|(ok, bad)| (-ok, -bad));
+                let fast = solve_sweep(-b0, -current, keeps_backward, steps_backward, probes_backward);
+                assert_eq!(fast.to_bits(), reference_backward.to_bits(), "backward, case {case}");
+            }
+        }
+        assert!(
+            cases > 20_000 && verified as f64 > 0.99 * cases as f64,
+            "{verified} of {cases}"
+        );
     }
 
     /// [`concave_pass`] before its roots and segment times got their own loops: one loop.
@@ -650,6 +929,50 @@ mod tests {
             lowered += x.iter().zip(&fast).filter(|(a, b)| a != b).count();
         }
         assert!(lowered > 10_000, "{lowered}");
+    }
+
+    /// [`backward_sweep_and_concave_pass`] gives the bits of [`backward_sweep`] then
+    /// [`concave_pass`]: random profiles (stops inside, plateaus, negative values, zero-length
+    /// segments, also at either end) after a forward sweep, at three jerk limits; both passes
+    /// lower nodes.
+    #[test]
+    fn backward_and_concave_in_one_give_the_bits_of_the_two_passes() {
+        let mut rng = SmallRng::seed_from_u64(0x510e_527f_ade6_82d1);
+        let mut uniform = move || rng.random::<f64>();
+        let (mut buf, mut buf_ref) = (JerkBuffers::default(), JerkBuffers::default());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (mut lowered_backward, mut lowered_concave) = (0, 0);
+        for case in 0..3_000 {
+            let n = 2 + case % 300;
+            let mut s = vec![0.0];
+            for k in 1..n {
+                let zero = uniform() < 0.02 || (case % 7 == 0 && (k == 1 || k == n - 1));
+                let step = if zero { 0.0 } else { 0.004 * (0.2 + uniform()) };
+                s.push(s[s.len() - 1] + step);
+            }
+            let mut x: Vec<f64> = (0..n)
+                .map(|_| match (uniform() * 20.0) as usize {
+                    0 => 0.0,
+                    1 => -1e-3 * uniform(),
+                    _ => 4.0 * uniform(),
+                })
+                .collect();
+            let jerk = [47.5, 5.0, 1e4][case % 3];
+            forward_sweep(&s, &mut x, jerk);
+            let lo = |j: usize, x_end: f64| -8.0 - (j as f64 * 0.01) - x_end;
+            let (mut fast, mut reference) = (x.clone(), x.clone());
+            backward_sweep_and_concave_pass(&s, &mut fast, jerk, lo, &mut buf);
+            backward_sweep(&s, &mut reference, jerk, lo);
+            let after_backward = reference.clone();
+            concave_pass(&s, &mut reference, jerk, &mut buf_ref);
+            assert_eq!(bits(&fast), bits(&reference), "case {case}");
+            lowered_backward += x.iter().zip(&after_backward).filter(|(a, b)| a != b).count();
+            lowered_concave += after_backward.iter().zip(&reference).filter(|(a, b)| a != b).count();
+        }
+        assert!(
+            lowered_backward > 1_000 && lowered_concave > 1_000,
+            "{lowered_backward} {lowered_concave}"
+        );
     }
 
     /// A trapezoid-like profile with a dip: the three passes bring the node jerk under the limit
