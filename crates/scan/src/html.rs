@@ -878,9 +878,21 @@ mod tests {
     /// The bundled robot scanned on a 15 cm grid into `out` in the returned folder: the job, the
     /// folder and its summary.
     fn scan_of_the_bundled_robot() -> (crate::ScanJob, tempfile::TempDir, Value) {
+        scan_of_the_bundled_robot_at(0.15, Vec::new(), vec![0.0])
+    }
+
+    /// The bundled robot scanned on a `grid_step_m` grid at `speeds` (empty: the path's own)
+    /// and `yaws_rad` into `out` in the returned folder: the job, the folder and its summary.
+    fn scan_of_the_bundled_robot_at(
+        grid_step_m: f64,
+        speeds: Vec<ps_motion::Speed>,
+        yaws_rad: Vec<f64>,
+    ) -> (crate::ScanJob, tempfile::TempDir, Value) {
         let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let mut config = crate::ScanConfig::new(repo.join("robots/irb1600/irb1600_10_12.urdf"));
-        config.grid_step_m = 0.15;
+        config.grid_step_m = grid_step_m;
+        config.scene.speeds = speeds;
+        config.yaws_rad = yaws_rad;
         let job = crate::ScanJob::load(&config).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("out");
@@ -950,6 +962,47 @@ mod tests {
             .unwrap();
         assert_eq!(fallback.cells, from_disk.cells);
         assert_eq!(fallback.reasons, from_disk.reasons);
+    }
+
+    /// With two speeds and two yaws the scan's page is still the page `placement-scan report`
+    /// builds from the folder, byte for byte: the sink's region map (one cell per grid point,
+    /// over every yaw and speed) and the per-speed sections are the folder's.
+    #[test]
+    fn the_page_of_a_scan_of_two_speeds_and_two_yaws_is_the_page_of_its_folder() {
+        let speeds = vec![ps_motion::Speed::Tcp(0.5), ps_motion::Speed::Tcp(1.0)];
+        let yaws_rad = vec![0.0, 90f64.to_radians()];
+        let (job, dir, summary) = scan_of_the_bundled_robot_at(0.15, speeds, yaws_rad);
+        let out = dir.path().join("out");
+        // The scan really has both speeds and both yaws, each with feasible placements.
+        let per_speed = summary["per_speed"].as_array().unwrap();
+        assert_eq!(per_speed.len(), 2, "{}", summary["per_speed"]);
+        let tables = read_tables(&out, &summary).unwrap();
+        // The page's speed column is the index into the summary's speeds.
+        for (speed, label) in [(0.0, "v500"), (1.0, "v1000")] {
+            assert_eq!(per_speed[speed as usize]["speed"], label, "{}", summary["per_speed"]);
+            for yaw_deg in [0.0, 90.0] {
+                let n = (0..tables.feasible.energy_j.len())
+                    .filter(|&i| tables.feasible.speed[i] == speed && tables.feasible.yaw_deg[i] == yaw_deg)
+                    .count();
+                assert!(n > 0, "no feasible row at {label}, yaw {yaw_deg} deg");
+            }
+        }
+        let robot = RobotSketch::at_best_start(&job.scene.setup().robot, &out, &summary);
+        let from_folder = build_report(&out, &summary, robot.as_ref()).unwrap();
+        let written = std::fs::read_to_string(out.join(REPORT_FILE)).unwrap();
+        if written != from_folder {
+            let at = written
+                .bytes()
+                .zip(from_folder.bytes())
+                .position(|(a, b)| a != b)
+                .unwrap_or(0);
+            let lo = at.saturating_sub(80);
+            panic!(
+                "the scan's report.html differs from the folder's page at byte {at}:\n scan:   {}\n folder: {}",
+                &written[lo..(at + 80).min(written.len())],
+                &from_folder[lo..(at + 80).min(from_folder.len())]
+            );
+        }
     }
 
     #[test]
