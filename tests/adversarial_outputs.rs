@@ -176,7 +176,6 @@ fn a_signal_while_the_tables_are_written_leaves_the_old_set_or_the_new_one() {
 /// races the writer threads, which rename finished files into it, and the folder (with a trace
 /// or a `.tmp`) is left until the next run into the same `--out`. Racy: up to 20 tries.
 #[test]
-#[ignore = "finding: a second signal in the last phase can leave .out.staging.PID behind"]
 fn a_second_signal_while_the_tables_are_written_leaves_no_staging_folder() {
     for attempt in 0..20 {
         let t = tempfile::tempdir().unwrap();
@@ -241,7 +240,6 @@ fn merged_shards_have_the_single_runs_rapid_modules() {
 /// rows, the heat map and the module's comment write it as "-0" (std's text of -0.0; the page
 /// writes 0).
 #[test]
-#[ignore = "finding: --yaw -0 is written as yaw_deg -0"]
 fn a_yaw_of_minus_zero_is_written_as_zero() {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("out");
@@ -275,7 +273,6 @@ fn a_yaw_of_minus_zero_is_written_as_zero() {
 /// the precision of an f64 angle (its ulp there is many turns), so the rotation scanned is not
 /// one the user can name. It should be refused (exit 2) as other absurd settings are.
 #[test]
-#[ignore = "finding: --yaw 1e300 is accepted"]
 fn a_yaw_beyond_any_precision_is_refused() {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("out");

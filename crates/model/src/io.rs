@@ -23,9 +23,26 @@ pub fn remove_in_flight_temporaries() {
     if let Ok(list) = IN_FLIGHT.lock() {
         for p in list.iter() {
             if std::fs::remove_file(p).is_err() {
-                let _ = std::fs::remove_dir_all(p);
+                remove_dir_while_written(p);
             }
         }
+    }
+}
+
+/// Attempts of [`remove_dir_while_written`], and the pause between two.
+const REMOVE_DIR_ATTEMPTS: usize = 50;
+const REMOVE_DIR_PAUSE: std::time::Duration = std::time::Duration::from_millis(2);
+
+/// Removes the folder `dir` that other threads of this process may still be writing into (the
+/// scan writes placements.csv on one thread and the other tables on another): a file renamed
+/// into it while `remove_dir_all` runs makes that fail with the folder left. Nothing creates the
+/// folder itself again, so a few attempts remove it.
+fn remove_dir_while_written(dir: &Path) {
+    for _ in 0..REMOVE_DIR_ATTEMPTS {
+        if std::fs::remove_dir_all(dir).is_ok() || std::fs::symlink_metadata(dir).is_err() {
+            return;
+        }
+        std::thread::sleep(REMOVE_DIR_PAUSE);
     }
 }
 

@@ -23,6 +23,10 @@ pub const MAX_GRAVITY_M_S2: f64 = 100.0;
 /// Most parameter sets of an uncertainty study (each costs about a quarter of a nominal scan of
 /// the placements it re-evaluates).
 pub const MAX_UNCERTAINTY_SAMPLES: usize = 4096;
+/// Largest yaw accepted, in turns either way: a rotation is meant within a turn or two, and far
+/// beyond, an `f64` angle loses its fraction of a turn (at 1e17 degrees one step is many turns).
+const MAX_YAW_TURNS: f64 = 10.0;
+
 /// Yaws closer than this many turns (about 4e-7 degrees) are the same rotation.
 const YAW_SAME_TURNS: f64 = 1e-9;
 /// Most worker threads accepted.
@@ -234,6 +238,13 @@ impl ScanConfig {
                     "--yaw",
                     format!("{a} is not an angle"),
                     "give degrees, e.g. 0,90",
+                ));
+            }
+            if a.abs() > MAX_YAW_TURNS * std::f64::consts::TAU {
+                return Err(ScanError::settings(
+                    "--yaw",
+                    format!("{} degrees is more than {MAX_YAW_TURNS} turns", a.to_degrees()),
+                    "give the rotation within one turn, e.g. -180 to 180 degrees",
                 ));
             }
             // Yaws a full turn apart place the path identically (compared on the circle).

@@ -334,7 +334,8 @@ impl ScanJob {
             uncertainty,
             scene,
             grid,
-            yaws_rad: config.yaws_rad.clone(),
+            // `+ 0.0` makes a yaw of -0 the yaw 0 (the rows would write "-0").
+            yaws_rad: config.yaws_rad.iter().map(|yaw| yaw + 0.0).collect(),
             configs,
             threads: config.threads,
             limits: config.limits,

@@ -741,7 +741,7 @@ pub fn scan_to_dir_with(
     if job.shard.is_whole() {
         // The page reads the staged files, as `placement-scan report` reads a finished folder
         // (before the tables become Parquet). A shard's page and modules would show a part of
-        // the scan: `merge` writes them for the whole.
+        // the scan: `merge` writes the page for the whole (not the modules yet: README).
         let summary = crate::html::read_summary(&dir.staging)?;
         let robot = crate::html::RobotSketch::at_best_start(&job.scene.setup().robot, &dir.staging, &summary);
         let page = crate::html::build_report_with(&dir.staging, &summary, robot.as_ref(), region)?;
