@@ -840,8 +840,6 @@ fn write_robustness(dir: &OutputDir, u: &crate::uncertainty::UncertaintyReport) 
     Ok(())
 }
 
-/// `placements.csv` (feasible rows by energy, copied from their staging file, then the rejected
-/// rows in candidate order) and `heatmap.csv` (with the uncertainty study's columns if it ran).
 /// `Ok` until the row `k` of a long copy at which a signal has come: then an error that ends the
 /// write (nothing is kept).
 fn stop_on_signal(cancel: &AtomicBool, k: usize) -> std::io::Result<()> {
