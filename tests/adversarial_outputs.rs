@@ -236,6 +236,22 @@ fn merged_shards_have_the_single_runs_rapid_modules() {
     }
 }
 
+/// A small scan (a 40 cm box on the coarse grid) at the one yaw `yaw` (the CLI's text).
+fn scan_at_yaw(out: &Path, yaw: &str) -> std::process::Output {
+    run(&[
+        bundled_urdf().to_str().unwrap(),
+        "--grid",
+        COARSE_GRID,
+        "--bounds",
+        "0.6,1.0,-0.2,0.2,0.4,0.8",
+        "--yaw",
+        yaw,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 /// `--yaw -0` is the yaw 0 (the duplicate check knows it: `--yaw -0,0` is refused), yet the
 /// rows, the heat map and the module's comment write it as "-0" (std's text of -0.0; the page
 /// writes 0).
@@ -243,18 +259,7 @@ fn merged_shards_have_the_single_runs_rapid_modules() {
 fn a_yaw_of_minus_zero_is_written_as_zero() {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("out");
-    let o = run(&[
-        bundled_urdf().to_str().unwrap(),
-        "--grid",
-        COARSE_GRID,
-        "--bounds",
-        "0.6,1.0,-0.2,0.2,0.4,0.8",
-        "--yaw",
-        "-0",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = scan_at_yaw(&out, "-0");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for table in ["placements.csv", "heatmap.csv"] {
         let text = std::fs::read_to_string(out.join(table)).unwrap();
@@ -276,18 +281,7 @@ fn a_yaw_of_minus_zero_is_written_as_zero() {
 fn a_yaw_beyond_any_precision_is_refused() {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("out");
-    let o = run(&[
-        bundled_urdf().to_str().unwrap(),
-        "--grid",
-        COARSE_GRID,
-        "--bounds",
-        "0.6,1.0,-0.2,0.2,0.4,0.8",
-        "--yaw",
-        "1e300",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = scan_at_yaw(&out, "1e300");
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--yaw"), "{}", stderr(&o));
 }
