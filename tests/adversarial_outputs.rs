@@ -172,9 +172,9 @@ fn a_signal_while_the_tables_are_written_leaves_the_old_set_or_the_new_one() {
 }
 
 /// README: "a second signal stops a scan at once too: temporary files are removed". Two
-/// signals 2 ms apart in the last phase: the handler's `remove_dir_all` of the staging folder
-/// races the writer threads, which rename finished files into it, and the folder (with a trace
-/// or a `.tmp`) is left until the next run into the same `--out`. Racy: up to 20 tries.
+/// signals 2 ms apart in the last phase: the handler's removal of the staging folder races the
+/// writer threads, which rename finished files into it; a plain `remove_dir_all` left the folder
+/// (with a trace or a `.tmp`) until the next run into the same `--out`. Racy: up to 20 tries.
 #[test]
 fn a_second_signal_while_the_tables_are_written_leaves_no_staging_folder() {
     for attempt in 0..20 {
@@ -192,9 +192,8 @@ fn a_second_signal_while_the_tables_are_written_leaves_no_staging_folder() {
     }
 }
 
-/// README, "Clusters": the shards are "merged into exactly the outputs of the same scan run on
-/// one machine", and the scan's comment in output.rs says `merge` writes the modules for the
-/// whole; but `merge` writes no `rapid/best_<speed>.mod`, which the single run writes.
+/// The merged shards hold the single run's `rapid/best_<speed>.mod`. `merge` does not write them
+/// yet (README, "Clusters", states the gap): ignored until it does.
 #[test]
 #[ignore = "finding: merge writes no rapid/best_<speed>.mod"]
 fn merged_shards_have_the_single_runs_rapid_modules() {
@@ -252,9 +251,8 @@ fn scan_at_yaw(out: &Path, yaw: &str) -> std::process::Output {
     ])
 }
 
-/// `--yaw -0` is the yaw 0 (the duplicate check knows it: `--yaw -0,0` is refused), yet the
-/// rows, the heat map and the module's comment write it as "-0" (std's text of -0.0; the page
-/// writes 0).
+/// `--yaw -0` is the yaw 0 (the duplicate check knows it: `--yaw -0,0` is refused) in the rows,
+/// the heat map and the module's comment too (they wrote std's text of -0.0, "-0").
 #[test]
 fn a_yaw_of_minus_zero_is_written_as_zero() {
     let t = tempfile::tempdir().unwrap();
@@ -274,9 +272,9 @@ fn a_yaw_of_minus_zero_is_written_as_zero() {
     assert!(!module.contains("yaw -0 deg"), "{module}");
 }
 
-/// A yaw of 1e300 degrees (or 1e17) is accepted and written as a 301-digit yaw_deg: far past
-/// the precision of an f64 angle (its ulp there is many turns), so the rotation scanned is not
-/// one the user can name. It should be refused (exit 2) as other absurd settings are.
+/// A yaw of 1e300 degrees (or 1e17) is far past the precision of an f64 angle (its ulp there is
+/// many turns): the rotation scanned would not be one the user can name. It is refused (exit 2)
+/// as other absurd settings are (it was accepted and written as a 301-digit yaw_deg).
 #[test]
 fn a_yaw_beyond_any_precision_is_refused() {
     let t = tempfile::tempdir().unwrap();
