@@ -65,11 +65,11 @@ pub fn placement_fields_into(fields: &mut Vec<String>, r: &ScanRow, speed_label:
     f.push(c.position.y);
     f.push(c.position.z);
     f.push(c.yaw_rad.to_degrees());
-    f.push(speed_label);
+    f.push_text(&[speed_label]);
     match &r.verdict {
         Verdict::Feasible(v) => {
-            f.push("feasible");
-            f.push("");
+            f.push_text(&["feasible"]);
+            f.push_text(&[]);
             f.push(v.config);
             f.push(v.energy_j);
             for e in &v.energy_axis_j {
@@ -85,10 +85,10 @@ pub fn placement_fields_into(fields: &mut Vec<String>, r: &ScanRow, speed_label:
             f.push_optional(v.utilisation.torque);
         }
         Verdict::Rejected(rj) => {
-            f.push(rj.code);
-            f.push(format_args!("{} check: {}", rj.stage.name(), rj.detail));
+            f.push_text(&[rj.code]);
+            f.push_text(&[rj.stage.name(), " check: ", &rj.detail]);
             for _ in 0..2 + dof + PLACEMENT_TAIL.len() {
-                f.push("");
+                f.push_text(&[]);
             }
         }
     }
@@ -108,24 +108,38 @@ impl<'a> ReusedFields<'a> {
         ReusedFields { fields, used: 0 }
     }
 
-    /// The next field: `value` as `format!("{value}")` writes it.
-    fn push(&mut self, value: impl std::fmt::Display) {
-        use std::fmt::Write as _;
+    /// The next field's string, cleared.
+    fn next_field(&mut self) -> &mut String {
         if self.used == self.fields.len() {
             self.fields.push(String::new());
         }
         let field = &mut self.fields[self.used];
         field.clear();
-        // Writing into a String cannot fail.
-        let _ = write!(field, "{value}");
         self.used += 1;
+        field
+    }
+
+    /// The next field: `value` as `format!("{value}")` writes it.
+    fn push(&mut self, value: impl std::fmt::Display) {
+        use std::fmt::Write as _;
+        // Writing into a String cannot fail.
+        let _ = write!(self.next_field(), "{value}");
+    }
+
+    /// The next field: the concatenated `parts` (text copied as is, without the formatting
+    /// machinery: a scan writes hundreds of thousands of rejected rows, most fields empty).
+    fn push_text(&mut self, parts: &[&str]) {
+        let field = self.next_field();
+        for part in parts {
+            field.push_str(part);
+        }
     }
 
     /// The value, or an empty field for `None`.
     fn push_optional(&mut self, value: Option<f64>) {
         match value {
             Some(v) => self.push(v),
-            None => self.push(""),
+            None => self.push_text(&[]),
         }
     }
 
@@ -173,7 +187,7 @@ pub fn heatmap_fields(
     f.push(position[1]);
     f.push(position[2]);
     f.push(yaw_rad.to_degrees());
-    f.push(speed_label);
+    f.push_text(&[speed_label]);
     f.push(energy_j);
     f.push(energy_j / best_energy_j);
     match robustness {
@@ -186,59 +200,54 @@ pub fn heatmap_fields(
             f.push(p_near_best);
         }
         HeatmapRobustness::CertifiedFar => {
-            f.push("");
-            f.push("0");
+            f.push_text(&[]);
+            f.push_text(&["0"]);
         }
         HeatmapRobustness::Unknown => {
-            f.push("");
-            f.push("");
+            f.push_text(&[]);
+            f.push_text(&[]);
         }
     }
     f.finish();
 }
 
-/// Bytes of one record staged on the stack before they go to the writer (a longer record goes in
-/// several writes).
-const RECORD_STAGING_BYTES: usize = 1024;
+/// The csv crate's default writer (`,` between fields, `"` around a field that needs it, quotes
+/// doubled inside, `\n` after the record): asked which fields need quotes, so that the rule is
+/// csv_core's, not restated here.
+static CSV_DEFAULT_WRITER: std::sync::LazyLock<csv_core::Writer> = std::sync::LazyLock::new(csv_core::Writer::new);
 
 /// Writes `fields` to `w` as one CSV record: the bytes of the `csv` crate's default writer (fields
-/// quoted where needed, `\n` at the end), made by its `csv_core` state machine on the stack. A
-/// `csv::Writer` per record allocated an 8 KiB buffer and flushed `w` every time, a system call
-/// per row of a scan; callers flush `w` when they are done (all of them write into a `BufWriter`
-/// or memory).
+/// quoted where csv_core says they must be, `""` for a record with no bytes, `\n` at the end).
+/// A `csv::Writer` per record allocated an 8 KiB buffer and flushed `w` every time, a system call
+/// per row of a scan, and csv_core's state machine per field cost more than the row's numbers; a
+/// plain field goes to `w` as it is. `w` should buffer (every caller writes into a `BufWriter` or
+/// memory, and flushes it when done): a record is several small writes.
 pub fn write_record(w: &mut impl Write, fields: &[String]) -> std::io::Result<()> {
-    use csv_core::WriteResult;
-    let mut core = csv_core::Writer::new();
-    let mut staged = [0u8; RECORD_STAGING_BYTES];
-    let mut used = 0;
-    // Runs `step` (one call of the state machine into the free part of the stage) until it has
-    // consumed its input, writing the stage out whenever it is full.
-    let mut drive = |step: &mut dyn FnMut(&mut [u8]) -> (WriteResult, usize)| -> std::io::Result<()> {
-        loop {
-            let (res, n) = step(&mut staged[used..]);
-            used += n;
-            match res {
-                WriteResult::InputEmpty => return Ok(()),
-                WriteResult::OutputFull => {
-                    w.write_all(&staged[..used])?;
-                    used = 0;
-                }
-            }
-        }
-    };
+    let mut record_bytes = 0;
     for (k, field) in fields.iter().enumerate() {
         if k > 0 {
-            drive(&mut |out| core.delimiter(out))?;
+            w.write_all(b",")?;
         }
-        let mut input = field.as_bytes();
-        drive(&mut |out| {
-            let (res, nin, nout) = core.field(input, out);
-            input = &input[nin..];
-            (res, nout)
-        })?;
+        let bytes = field.as_bytes();
+        record_bytes += bytes.len();
+        if CSV_DEFAULT_WRITER.should_quote(bytes) {
+            w.write_all(b"\"")?;
+            for (j, piece) in bytes.split(|&b| b == b'"').enumerate() {
+                if j > 0 {
+                    w.write_all(b"\"\"")?;
+                }
+                w.write_all(piece)?;
+            }
+            w.write_all(b"\"")?;
+        } else {
+            w.write_all(bytes)?;
+        }
     }
-    drive(&mut |out| core.terminator(out))?;
-    w.write_all(&staged[..used])
+    // A record of no bytes (no field, or one empty field) would read back as no record at all.
+    if fields.len() <= 1 && record_bytes == 0 {
+        w.write_all(b"\"\"")?;
+    }
+    w.write_all(b"\n")
 }
 
 /// Header of trace files: `t, x, y, z` (TCP in base, m), `v_tcp` (m/s), then the energy columns.
@@ -408,5 +417,33 @@ mod tests {
         let mut expected = csv_crate_bytes(&cases[3]);
         expected.extend(csv_crate_bytes(&cases[4]));
         assert_eq!(both, expected);
+    }
+
+    /// Random records over an alphabet of the bytes that matter to CSV (delimiter, quote, line
+    /// breaks, spaces, multi-byte text) and field counts from 0 to 40, lengths from 0 to 1,500
+    /// bytes (past the stack stage): the same bytes as the csv crate, every time.
+    #[test]
+    fn write_record_matches_the_csv_crate_on_random_records() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        const ALPHABET: [&str; 9] = ["a", "7", ",", "\"", "\n", "\r", " ", "µ", "-0.25"];
+        let mut rng = SmallRng::seed_from_u64(14);
+        for _ in 0..3_000 {
+            let n_fields = rng.random_range(0..=40);
+            let fields: Vec<String> = (0..n_fields)
+                .map(|_| {
+                    let len = if rng.random_bool(0.02) {
+                        rng.random_range(0..1_500)
+                    } else {
+                        rng.random_range(0..6)
+                    };
+                    (0..len)
+                        .map(|_| ALPHABET[rng.random_range(0..ALPHABET.len())])
+                        .collect()
+                })
+                .collect();
+            let mut ours = Vec::new();
+            write_record(&mut ours, &fields).unwrap();
+            assert_eq!(ours, csv_crate_bytes(&fields), "{fields:?}");
+        }
     }
 }
