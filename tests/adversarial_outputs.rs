@@ -1,7 +1,7 @@
 //! Hostile-user checks of the scan's output folder through the real binary (task A7): signals in
 //! the last phase, where placements.csv is written on a thread of its own beside the heat map,
-//! traces, summary and modules; and the findings of that review, each `#[ignore = "finding: ..."]`
-//! until it is fixed (each fails today).
+//! traces, summary and modules; and the findings of that review, each a test that failed before
+//! its fix.
 
 mod common;
 
@@ -192,10 +192,9 @@ fn a_second_signal_while_the_tables_are_written_leaves_no_staging_folder() {
     }
 }
 
-/// The merged shards hold the single run's `rapid/best_<speed>.mod`. `merge` does not write them
-/// yet (README, "Clusters", states the gap): ignored until it does.
+/// The merged shards hold the single run's `rapid/best_<speed>.mod`, byte for byte (merge wrote
+/// none: each shard now writes its best's, and merge keeps the winning shard's).
 #[test]
-#[ignore = "finding: merge writes no rapid/best_<speed>.mod"]
 fn merged_shards_have_the_single_runs_rapid_modules() {
     let t = tempfile::tempdir().unwrap();
     let single = t.path().join("single");

@@ -5,8 +5,8 @@
 //! settings), all N shards are there and none twice. Then streams: `placements.csv` is a k-way
 //! merge of the shards' files (their feasible rows by energy, ties by candidate index; then their
 //! rejected rows by candidate index), holding one row per shard in memory; `heatmap.csv` is
-//! derived from the merged feasible rows; the best and worst traces are copied from the shard that
-//! holds each; `summary.json` is a shard's with the counts summed, best and worst chosen across
+//! derived from the merged feasible rows; the best and worst traces, and the best's RAPID module
+//! (`rapid/best_<speed>.mod`), are copied from the shard that holds each; `summary.json` is a shard's with the counts summed, best and worst chosen across
 //! shards, and the timings combined. Everything but the timings (and the thread count) equals the
 //! single-machine summary; `shards` lists each shard's wall and CPU time.
 //!
@@ -452,8 +452,7 @@ pub fn merge_shards(
         .map_err(|e| ScanError::Internal(format!("the merged summary does not serialise: {e}")))?;
     ps_model::io::write_atomically(&dir.file("summary.json"), |w| w.write_all(text.as_bytes()))?;
     // The report of the whole scan, from the merged files as `placement-scan report` builds it,
-    // with the robot's wireframe when the shards' URDF is still there unchanged. The RAPID
-    // module of any placement comes from `placement-scan rapid DIR --index N`.
+    // with the robot's wireframe when the shards' URDF is still there unchanged.
     let (robot, _why_not) = crate::html::recorded_robot_sketch(&dir.staging, &summary, None, &[]);
     let page = crate::html::build_report(&dir.staging, &summary, robot.as_ref())?;
     ps_model::io::write_atomically(&dir.file(crate::html::REPORT_FILE), |w| w.write_all(page.as_bytes()))?;
@@ -634,10 +633,24 @@ fn merge_summary(shards: &[ShardDir], summary: &mut Value, dir: &OutputDir) -> R
         });
         for (s, which) in [(bs, &bp["traces"]["best"]), (ws, &wp["traces"]["worst"])] {
             let Some(name) = which["file"].as_str() else { continue };
-            let from = s.dir.join(name);
-            std::fs::copy(&from, dir.file(name))
-                .map_err(|e| bad(&from, format!("cannot be copied: {e}"), FIX_RERUN))?;
+            copy_from_shard(s, name, dir)?;
+        }
+        // The module of a speed's best, which the shard wrote from the same re-simulation as a
+        // single run's.
+        if let Some(speed) = bp["speed"].as_str() {
+            let folder = dir.file(crate::rapid::RAPID_DIR);
+            std::fs::create_dir_all(&folder).map_err(|e| ScanError::io(&folder, e))?;
+            let module = format!("{}/{}", crate::rapid::RAPID_DIR, crate::rapid::best_module_file(speed));
+            copy_from_shard(bs, &module, dir)?;
         }
     }
     Ok(())
+}
+
+/// Copies the file `name` (a path relative to the folder) of shard `s` into the merged folder.
+fn copy_from_shard(s: &ShardDir, name: &str, dir: &OutputDir) -> Result<(), ScanError> {
+    let from = s.dir.join(name);
+    std::fs::copy(&from, dir.file(name))
+        .map(|_| ())
+        .map_err(|e| bad(&from, format!("cannot be copied: {e}"), FIX_RERUN))
 }

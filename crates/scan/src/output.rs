@@ -716,9 +716,9 @@ pub fn scan_to_dir_with(
             write_traces(job, &dir, &mut report, cancel)?;
             let text = report.to_json();
             ps_model::io::write_atomically(&dir.file("summary.json"), |w| w.write_all(text.as_bytes()))?;
-            if job.shard.is_whole() {
-                crate::rapid::write_best_modules(&job.scene.scenarios, &report, &dir.staging)?;
-            }
+            // A shard's modules are those of its own best, as its traces are: `merge` keeps the
+            // winning shard's, which are then the whole scan's byte for byte.
+            crate::rapid::write_best_modules(&job.scene.scenarios, &report, &dir.staging)?;
             Ok::<(), ScanError>(())
         })();
         let placements = placements
@@ -740,8 +740,8 @@ pub fn scan_to_dir_with(
     let _ = std::fs::remove_file(dir.file(FEASIBLE_TMP));
     if job.shard.is_whole() {
         // The page reads the staged files, as `placement-scan report` reads a finished folder
-        // (before the tables become Parquet). A shard's page and modules would show a part of
-        // the scan: `merge` writes the page for the whole (not the modules yet: README).
+        // (before the tables become Parquet). A shard's page would show a part of the scan:
+        // `merge` writes the page for the whole.
         let summary = crate::html::read_summary(&dir.staging)?;
         let robot = crate::html::RobotSketch::at_best_start(&job.scene.setup().robot, &dir.staging, &summary);
         let page = crate::html::build_report_with(&dir.staging, &summary, robot.as_ref(), region)?;
