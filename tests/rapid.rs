@@ -102,13 +102,11 @@ struct Scan {
     summary: serde_json::Value,
 }
 
-fn scan() -> Scan {
-    let dir = tempfile::tempdir().unwrap();
-    let trajectory = dir.path().join("path.toml");
-    std::fs::write(&trajectory, TRAJECTORY).unwrap();
-    let out = dir.path().join("out");
+/// Scans `trajectory` with the bundled robot on the 100 mm grid into `out` (plus `extra` flags),
+/// which must succeed; returns its summary.json.
+fn scan_at_100mm(trajectory: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let urdf = bundled_urdf();
-    let o = run(&[
+    let mut args = vec![
         "scan",
         urdf.to_str().unwrap(),
         "--trajectory",
@@ -118,10 +116,19 @@ fn scan() -> Scan {
         "--out",
         out.to_str().unwrap(),
         "--quiet",
-    ]);
+    ];
+    args.extend(extra);
+    let o = run(&args);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn scan() -> Scan {
+    let dir = tempfile::tempdir().unwrap();
+    let trajectory = dir.path().join("path.toml");
+    std::fs::write(&trajectory, TRAJECTORY).unwrap();
+    let out = dir.path().join("out");
+    let summary = scan_at_100mm(&trajectory, &out, &[]);
     Scan {
         _dir: dir,
         trajectory,
@@ -403,23 +410,7 @@ fn movec_module_scans_writes_movec_and_reads_back_the_same() {
     let module = dir.path().join("arc.mod");
     std::fs::write(&module, ARC_MODULE.replace(",4],[9E9", ",0],[9E9")).unwrap();
     let out = dir.path().join("out");
-    let urdf = bundled_urdf();
-    let o = run(&[
-        "scan",
-        urdf.to_str().unwrap(),
-        "--trajectory",
-        module.to_str().unwrap(),
-        "--grid",
-        "100mm",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--tool",
-        "none",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = scan_at_100mm(&module, &out, &["--tool", "none"]);
     let best = &summary["per_speed"][0]["best"];
     assert_eq!(summary["per_speed"][0]["speed"], "v400");
     let written = out.join("rapid/best_v400.mod");
@@ -460,21 +451,7 @@ fn movej_module_round_trip() {
     );
     std::fs::write(&module, text).unwrap();
     let out = dir.path().join("out");
-    let urdf = bundled_urdf();
-    let o = run(&[
-        "scan",
-        urdf.to_str().unwrap(),
-        "--trajectory",
-        module.to_str().unwrap(),
-        "--grid",
-        "100mm",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = scan_at_100mm(&module, &out, &[]);
     let best = &summary["per_speed"][0]["best"];
     let written = out.join("rapid/best_v400.mod");
     let text = std::fs::read_to_string(&written).unwrap();
@@ -684,21 +661,7 @@ fn moveabsj_module_scans_writes_the_jointtarget_and_reads_back_the_same() {
     let module = dir.path().join("home.mod");
     std::fs::write(&module, HOME_MODULE).unwrap();
     let out = dir.path().join("out");
-    let urdf = bundled_urdf();
-    let o = run(&[
-        "scan",
-        urdf.to_str().unwrap(),
-        "--trajectory",
-        module.to_str().unwrap(),
-        "--grid",
-        "100mm",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = scan_at_100mm(&module, &out, &[]);
     let best = &summary["per_speed"][0]["best"];
     let speed = summary["per_speed"][0]["speed"].as_str().unwrap();
     let written = out.join(format!("rapid/best_{speed}.mod"));
