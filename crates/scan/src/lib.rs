@@ -54,5 +54,7 @@ pub use error::ScanError;
 pub use job::{ScanJob, Scene};
 pub use output::{scan_to_dir, scan_to_dir_with, OutputOptions};
 pub use report::ScanReport;
-pub use run::{evaluate_placement, run, run_from, Candidate, DiscardRows, Progress, RowSink, RunState, ScanRow};
+pub use run::{
+    evaluate_placement, run, run_from, Candidate, DiscardRows, Progress, RowEncoder, RowSink, RunState, ScanRow,
+};
 pub use scenario::{Feasible, Rejection, Scenario, Stage, Verdict, Workspace};

@@ -501,32 +501,62 @@ const REJECTED_TMP: &str = ".placements.rejected.tmp";
 const FEASIBLE_TMP: &str = ".placements.feasible.tmp";
 
 impl CsvSink<'_> {
-    /// Writes `row` (its fields in `fields`) to its staging file.
-    fn write_row(&mut self, row: &ScanRow, fields: &[String]) -> Result<(), ScanError> {
+    /// Writes `row` (its CSV record in `record`) to its staging file.
+    fn write_row(&mut self, row: &ScanRow, record: &[u8]) -> Result<(), ScanError> {
         let c = &row.candidate;
         match &row.verdict {
-            Verdict::Rejected(_) => {
-                write_record(&mut self.rejected, fields).map_err(|e| ScanError::io(self.out.file(REJECTED_TMP), e))
-            }
+            Verdict::Rejected(_) => self
+                .rejected
+                .write_all(record)
+                .map_err(|e| ScanError::io(self.out.file(REJECTED_TMP), e)),
             Verdict::Feasible(f) => {
-                self.line.clear();
-                write_record(&mut self.line, fields).map_err(|e| ScanError::io(self.out.file(FEASIBLE_TMP), e))?;
                 self.feasible
-                    .write_all(&self.line)
+                    .write_all(record)
                     .map_err(|e| ScanError::io(self.out.file(FEASIBLE_TMP), e))?;
                 self.ranked.push(Ranked {
                     energy_j: f.energy_j,
                     index: c.index,
                     row_offset: self.feasible_bytes,
-                    row_len: self.line.len() as u32,
+                    row_len: record.len() as u32,
                     speed_index: c.speed_index as u32,
                     position: [c.position.x, c.position.y, c.position.z],
                     yaw_rad: c.yaw_rad,
                     config: f.config,
                 });
-                self.feasible_bytes += self.line.len() as u64;
+                self.feasible_bytes += record.len() as u64;
                 Ok(())
             }
+        }
+    }
+}
+
+/// The CSV record of each row of `placements.csv` ([`placement_fields_into`], [`write_record`]),
+/// made on the worker threads; nothing for a rejected row that goes to the counts instead
+/// (`--rejected counts`).
+struct CsvRowEncoder {
+    speed_labels: Vec<String>,
+    dof: usize,
+    rejected_counts: bool,
+}
+
+impl crate::run::RowEncoder for CsvRowEncoder {
+    fn encode(&self, rows: &mut dyn Iterator<Item = Option<&ScanRow>>, out: &mut Vec<u8>, ends: &mut Vec<usize>) {
+        let mut fields = Vec::new();
+        for row in rows {
+            if let Some(row) = row {
+                // The rows `compact_fields` takes for the counts (the rejected ones) need none.
+                if !(self.rejected_counts && matches!(row.verdict, Verdict::Rejected(_))) {
+                    placement_fields_into(
+                        &mut fields,
+                        row,
+                        &self.speed_labels[row.candidate.speed_index],
+                        self.dof,
+                    );
+                    // Writing into memory cannot fail.
+                    let _ = write_record(out, &fields);
+                }
+            }
+            ends.push(out.len());
         }
     }
 }
@@ -554,7 +584,36 @@ impl RowSink for CsvSink<'_> {
         Ok(())
     }
 
+    /// The scan hands rows over with their records ([`RowSink::encoded_row`]): this formats the
+    /// record here, for a caller without the encoder.
     fn row(&mut self, row: &ScanRow) -> Result<(), ScanError> {
+        let mut fields = std::mem::take(&mut self.fields);
+        placement_fields_into(
+            &mut fields,
+            row,
+            &self.job.scene.speed_labels[row.candidate.speed_index],
+            self.job.scene.setup().robot.dof(),
+        );
+        let mut line = std::mem::take(&mut self.line);
+        line.clear();
+        // Writing into memory cannot fail.
+        let _ = write_record(&mut line, &fields);
+        self.fields = fields;
+        let written = self.encoded_row(row, &line);
+        self.line = line;
+        written
+    }
+
+    fn row_encoder(&self) -> Option<std::sync::Arc<dyn crate::run::RowEncoder>> {
+        Some(std::sync::Arc::new(CsvRowEncoder {
+            speed_labels: self.job.scene.speed_labels.clone(),
+            dof: self.job.scene.setup().robot.dof(),
+            rejected_counts: self.rejected_mode == crate::rejected::RejectedRows::Counts,
+        }))
+    }
+
+    /// `encoded` is the row's CSV record, from [`CsvRowEncoder`] or [`RowSink::row`].
+    fn encoded_row(&mut self, row: &ScanRow, encoded: &[u8]) -> Result<(), ScanError> {
         if self.rejected_mode == crate::rejected::RejectedRows::Counts {
             if let Some(compact) = crate::rejected::compact_fields(row) {
                 return crate::rejected::write_compact(&mut self.rejected, &compact)
@@ -575,16 +634,7 @@ impl RowSink for CsvSink<'_> {
                 self.region = None;
             }
         }
-        let mut fields = std::mem::take(&mut self.fields);
-        placement_fields_into(
-            &mut fields,
-            row,
-            &self.job.scene.speed_labels[c.speed_index],
-            self.job.scene.setup().robot.dof(),
-        );
-        let written = self.write_row(row, &fields);
-        self.fields = fields;
-        written
+        self.write_row(row, encoded)
     }
 
     fn checkpoints(&self) -> bool {
@@ -1005,6 +1055,91 @@ fn write_traces(job: &ScanJob, dir: &OutputDir, report: &mut ScanReport, cancel:
 #[cfg(test)]
 mod tests {
     use super::is_scan_output;
+
+    /// The records the workers make are `placement_fields` through `write_record`, row by row, a
+    /// feasible row with quotes in its speed label and rejected rows with quotes and commas in
+    /// their detail; nothing for rejected rows when they go to the counts.
+    #[test]
+    fn worker_records_are_the_placement_fields_written_as_csv() {
+        use super::CsvRowEncoder;
+        use crate::export::{placement_fields, write_record};
+        use crate::run::{Candidate, RowEncoder, ScanRow};
+        use crate::scenario::{Feasible, Rejection, Stage, Utilisation, Verdict};
+        let candidate = |index: u64| Candidate {
+            index,
+            position: nalgebra::Vector3::new(0.1 * index as f64, -0.82, 0.54),
+            yaw_rad: 0.5,
+            speed_index: (index % 2) as usize,
+        };
+        let feasible = ScanRow {
+            candidate: candidate(1),
+            verdict: Verdict::Feasible(Feasible {
+                config: ps_kinematics::Config::DEFAULT,
+                energy_j: 513.4,
+                energy_axis_j: vec![1.5, -2.25, 3.0],
+                peak_power_w: 604.7,
+                mean_power_w: 160.25,
+                cycle_time_s: 3.2,
+                standby_energy_j: 479.1,
+                utilisation: Utilisation {
+                    min_abs_q5_deg: Some(89.9),
+                    joint_speed: 0.73,
+                    torque: None,
+                },
+            }),
+        };
+        let rejected = |index: u64, detail: &str| ScanRow {
+            candidate: candidate(index),
+            verdict: Verdict::Rejected(Rejection {
+                stage: Stage::Full,
+                code: "collision",
+                detail: detail.into(),
+            }),
+        };
+        let rows = [
+            rejected(0, "link 3 \"upper arm\" hits the table, 4.0 mm deep"),
+            feasible,
+            rejected(2, "plain"),
+        ];
+        let labels = vec!["v1000".to_string(), "say \"v500\"".to_string()];
+        for rejected_counts in [false, true] {
+            let encoder = CsvRowEncoder {
+                speed_labels: labels.clone(),
+                dof: 3,
+                rejected_counts,
+            };
+            let (mut out, mut ends) = (Vec::new(), Vec::new());
+            let mut given = [Some(&rows[0]), None, Some(&rows[1]), Some(&rows[2])].into_iter();
+            encoder.encode(&mut given, &mut out, &mut ends);
+            let record = |row: &ScanRow| {
+                let mut bytes = Vec::new();
+                write_record(
+                    &mut bytes,
+                    &placement_fields(row, &labels[row.candidate.speed_index], 3),
+                )
+                .unwrap();
+                bytes
+            };
+            let expected: Vec<Vec<u8>> = [Some(&rows[0]), None, Some(&rows[1]), Some(&rows[2])]
+                .iter()
+                .map(|row| match row {
+                    Some(row) if !(rejected_counts && matches!(row.verdict, Verdict::Rejected(_))) => record(row),
+                    _ => Vec::new(),
+                })
+                .collect();
+            let mut start = 0;
+            let got: Vec<Vec<u8>> = ends
+                .iter()
+                .map(|&end| {
+                    let bytes = out[start..end].to_vec();
+                    start = end;
+                    bytes
+                })
+                .collect();
+            assert_eq!(got, expected, "rejected_counts {rejected_counts}");
+            assert_eq!(start, out.len());
+        }
+    }
 
     /// Rows copied in ranked order are the same bytes whether the staging file is read whole or
     /// row by row, and a file shorter than its rows is an error either way.

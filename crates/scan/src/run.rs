@@ -57,6 +57,18 @@ pub trait RowSink {
     }
     /// One evaluated candidate (feasible or rejected after the capsule).
     fn row(&mut self, row: &ScanRow) -> Result<(), ScanError>;
+    /// The encoder of this sink's rows, asked once before the first chunk (after
+    /// [`RowSink::begin`]); `None` (the default) when the sink takes its rows through
+    /// [`RowSink::row`] only.
+    fn row_encoder(&self) -> Option<std::sync::Arc<dyn RowEncoder>> {
+        None
+    }
+    /// One evaluated candidate with the bytes the [`RowSink::row_encoder`] made of it; the
+    /// default ignores them and calls [`RowSink::row`].
+    fn encoded_row(&mut self, row: &ScanRow, encoded: &[u8]) -> Result<(), ScanError> {
+        let _ = encoded;
+        self.row(row)
+    }
     /// Whether the sink saves checkpoints: then [`RowSink::checkpoint`] is called after every
     /// chunk.
     fn checkpoints(&self) -> bool {
@@ -66,6 +78,55 @@ pub trait RowSink {
     fn checkpoint(&mut self, state: &RunState) -> Result<(), ScanError> {
         let _ = state;
         Ok(())
+    }
+}
+
+/// Makes a sink's bytes of its rows (their CSV records, say) on the worker threads, a chunk's rows
+/// in batches on every worker as soon as the chunk is evaluated: the one thread that hands the
+/// rows to the sink in candidate order then only copies bytes, and does not hold the workers up
+/// where the grid's rows are decided faster than one thread formats them.
+pub trait RowEncoder: Send + Sync {
+    /// Appends the bytes of each row of `rows` to `out` and, per row, the end of its bytes in
+    /// `out` to `ends` (no bytes for `None`, a candidate skipped because the scan stopped).
+    fn encode(&self, rows: &mut dyn Iterator<Item = Option<&ScanRow>>, out: &mut Vec<u8>, ends: &mut Vec<usize>);
+}
+
+/// Rows one task of the pool encodes: a chunk's 4,096 rows go to every worker.
+const ENCODE_ROWS_PER_TASK: usize = 256;
+
+/// A chunk's results in candidate order (`None` for candidates skipped after a stop) and, with
+/// an encoder, the bytes of every row: row `k`'s are `encoded[ends[k - 1]..ends[k]]`.
+struct ChunkResults {
+    timed: Vec<Option<Timed>>,
+    encoded: Option<(Vec<u8>, Vec<usize>)>,
+}
+
+impl ChunkResults {
+    /// Evaluated rows, encoded in batches in the pool.
+    fn encode(timed: Vec<Option<Timed>>, encoder: Option<&dyn RowEncoder>) -> ChunkResults {
+        let encoded = encoder.map(|encoder| {
+            let batches: Vec<(Vec<u8>, Vec<usize>)> = timed
+                .par_chunks(ENCODE_ROWS_PER_TASK)
+                .map(|batch| {
+                    let (mut out, mut ends) = (Vec::new(), Vec::with_capacity(batch.len()));
+                    encoder.encode(
+                        &mut batch.iter().map(|t| t.as_ref().map(|t| &t.row)),
+                        &mut out,
+                        &mut ends,
+                    );
+                    (out, ends)
+                })
+                .collect();
+            let mut bytes = Vec::with_capacity(batches.iter().map(|(b, _)| b.len()).sum());
+            let mut ends = Vec::with_capacity(timed.len());
+            for (batch, batch_ends) in batches {
+                let offset = bytes.len();
+                ends.extend(batch_ends.iter().map(|end| offset + end));
+                bytes.extend_from_slice(&batch);
+            }
+            (bytes, ends)
+        });
+        ChunkResults { timed, encoded }
     }
 }
 
@@ -393,6 +454,7 @@ pub fn run_from(
     // sink: the workers never wait for the rows to be written, and the next chunk's work is
     // queued before a chunk's last candidates finish, so no worker idles at a chunk's tail.
     // Rows still reach the sink in candidate order, chunk after chunk.
+    let encoder = sink.row_encoder();
     let aborted = AtomicBool::new(false);
     let stop = || cancelled() || aborted.load(Ordering::Relaxed);
     pool.in_place_scope(|scope| -> Result<(), ScanError> {
@@ -403,7 +465,7 @@ pub fn run_from(
             }
             r
         };
-        let mut in_flight: VecDeque<(std::sync::mpsc::Receiver<Vec<Option<Timed>>>, u64)> = VecDeque::new();
+        let mut in_flight: VecDeque<(std::sync::mpsc::Receiver<ChunkResults>, u64)> = VecDeque::new();
         let mut last_checkpoint = Instant::now();
         loop {
             while in_flight.len() < CHUNKS_IN_FLIGHT && i < grid.len() {
@@ -429,7 +491,7 @@ pub fn run_from(
                     i += shard.count as u64;
                 }
                 let (done, results) = std::sync::mpsc::sync_channel(1);
-                let (planners, stop) = (&planners, &stop);
+                let (planners, stop, encoder) = (&planners, &stop, encoder.as_deref());
                 // Each candidate looks at the flag too, so that a stop comes within one
                 // evaluation, not one chunk (seconds on one thread).
                 scope.spawn(move |_| {
@@ -441,7 +503,7 @@ pub fn run_from(
                         )
                         .collect();
                     // The receiver is gone only when the scan already stopped.
-                    let _ = done.send(timed);
+                    let _ = done.send(ChunkResults::encode(timed, encoder));
                 });
                 in_flight.push_back((results, i));
             }
@@ -496,7 +558,7 @@ pub fn run_from(
 /// `chunk_end`.
 #[allow(clippy::too_many_arguments)]
 fn deliver_chunk(
-    results: Vec<Option<Timed>>,
+    results: ChunkResults,
     sink: &mut dyn RowSink,
     stats: &mut ScanStats,
     extremes: &mut [Extremes],
@@ -505,7 +567,14 @@ fn deliver_chunk(
     chunk_end: u64,
     checkpoint: bool,
 ) -> Result<(), ScanError> {
-    for t in results.into_iter().flatten() {
+    let mut row_start = 0;
+    for (k, t) in results.timed.into_iter().enumerate() {
+        let encoded = results.encoded.as_ref().map(|(bytes, ends)| {
+            let row = &bytes[row_start..ends[k]];
+            row_start = ends[k];
+            row
+        });
+        let Some(t) = t else { continue };
         stats.quick.cpu_s += t.seconds[0];
         stats.full.cpu_s += t.seconds[1];
         stats.energy.cpu_s += t.seconds[2];
@@ -533,7 +602,10 @@ fn deliver_chunk(
                 extremes[t.row.candidate.speed_index].add(&t.row.candidate, f);
             }
         }
-        sink.row(&t.row)?;
+        match encoded {
+            Some(bytes) => sink.encoded_row(&t.row, bytes)?,
+            None => sink.row(&t.row)?,
+        }
         *evaluated += 1;
     }
     *chunks_done += 1;
@@ -730,5 +802,94 @@ fn report(job: &ScanJob, stats: &ScanStats, extremes: &[Extremes], threads: usiz
         per_speed,
         uncertainty: None,
         wall_time_s: wall_s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write as _;
+
+    /// Encodes a row as its candidate index and `;`.
+    struct IndexEncoder;
+
+    impl RowEncoder for IndexEncoder {
+        fn encode(&self, rows: &mut dyn Iterator<Item = Option<&ScanRow>>, out: &mut Vec<u8>, ends: &mut Vec<usize>) {
+            for row in rows {
+                if let Some(row) = row {
+                    write!(out, "{};", row.candidate.index).unwrap();
+                }
+                ends.push(out.len());
+            }
+        }
+    }
+
+    /// What the sink was handed: the candidate index and the bytes (`row` for [`RowSink::row`]).
+    #[derive(Default)]
+    struct Handed(Vec<(u64, Vec<u8>)>);
+
+    impl RowSink for Handed {
+        fn row(&mut self, row: &ScanRow) -> Result<(), ScanError> {
+            self.0.push((row.candidate.index, b"row".to_vec()));
+            Ok(())
+        }
+        fn encoded_row(&mut self, row: &ScanRow, encoded: &[u8]) -> Result<(), ScanError> {
+            self.0.push((row.candidate.index, encoded.to_vec()));
+            Ok(())
+        }
+    }
+
+    /// A chunk of 1,000 rows (four encoding batches), every seventh skipped as after a stop.
+    fn chunk() -> Vec<Option<Timed>> {
+        (0..1_000u64)
+            .map(|index| {
+                (index % 7 != 3).then(|| Timed {
+                    row: ScanRow {
+                        candidate: Candidate {
+                            index,
+                            position: Vector3::zeros(),
+                            yaw_rad: 0.0,
+                            speed_index: 0,
+                        },
+                        verdict: Verdict::Rejected(Rejection {
+                            stage: Stage::Quick,
+                            code: "unreachable",
+                            detail: String::new(),
+                        }),
+                    },
+                    seconds: [0.0; 3],
+                    samples: 0,
+                })
+            })
+            .collect()
+    }
+
+    fn deliver(results: ChunkResults) -> Vec<(u64, Vec<u8>)> {
+        let mut sink = Handed::default();
+        let mut extremes = [Extremes::default()];
+        deliver_chunk(
+            results,
+            &mut sink,
+            &mut ScanStats::default(),
+            &mut extremes,
+            &mut 0,
+            &mut 0,
+            0,
+            false,
+        )
+        .unwrap();
+        sink.0
+    }
+
+    /// Rows encoded in batches in the pool reach the sink in candidate order, each with its own
+    /// bytes, across batch boundaries and skipped candidates; without an encoder, through `row`.
+    #[test]
+    fn encoded_rows_reach_the_sink_in_order_with_their_own_bytes() {
+        let kept = (0..1_000u64).filter(|i| i % 7 != 3);
+        let handed = deliver(ChunkResults::encode(chunk(), Some(&IndexEncoder)));
+        let expected: Vec<(u64, Vec<u8>)> = kept.clone().map(|i| (i, format!("{i};").into_bytes())).collect();
+        assert_eq!(handed, expected);
+        let handed = deliver(ChunkResults::encode(chunk(), None));
+        assert_eq!(handed, kept.map(|i| (i, b"row".to_vec())).collect::<Vec<_>>());
     }
 }
