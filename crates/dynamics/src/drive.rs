@@ -197,15 +197,27 @@ fn tanh_lanes(x: &LaneValues) -> LaneValues {
     y.iter_mut().zip(x).for_each(|(y, x)| *y = -2.0 * x.abs());
     let mut t = [-1.0; LANES];
     if !y.iter().fold(true, |all, y| all & (*y < WIDE_EXPM1_MINUS_ONE_BELOW)) {
-        for (t, y) in t.iter_mut().zip(&y) {
-            let r = (*y * std::f64::consts::LOG2_E + ROUND_MAGIC) - ROUND_MAGIC;
-            let v = (*y - r * LN2_HI) - r * LN2_LO;
-            let z = expm1_polynomial(v);
+        // One step at a time over all lanes (each step a packed instruction per register): one
+        // loop over the lanes doing every step was compiled lane by lane, in scalar
+        // instructions. Measured (callgrind, the 100 mm scan), with the masks of
+        // [`select_lanes`]: `axes_power_lanes_avx` 83 -> 47 M instructions.
+        let mut r = [0.0; LANES];
+        for (r, y) in r.iter_mut().zip(&y) {
+            *r = (*y * std::f64::consts::LOG2_E + ROUND_MAGIC) - ROUND_MAGIC;
+        }
+        let mut v = [0.0; LANES];
+        for ((v, y), r) in v.iter_mut().zip(&y).zip(&r) {
+            *v = (*y - r * LN2_HI) - r * LN2_LO;
+        }
+        let z = expm1_polynomial_lanes(&v);
+        for ((t, r), z) in t.iter_mut().zip(&r).zip(&z) {
             // 2^r; `wide` multiplies by a scale 2^0 = 1 too (exact), which matters only where
             // r > 1023, never here (y <= 0).
             let pow2_r = f64::from_bits((r + POW2_BIAS).to_bits() << 52);
             let e = (z + 1.0) * pow2_r;
-            *t = if r == 0.0 { z } else { e - 1.0 };
+            // `if r == 0 { z } else { e - 1 }` as a bit mask: the compiler made the `if` a
+            // branch, and then the whole loop lane by lane.
+            *t = select_lanes(*r == 0.0, *z, e - 1.0);
         }
     }
     let mut out = [0.0; LANES];
@@ -213,21 +225,20 @@ fn tanh_lanes(x: &LaneValues) -> LaneValues {
         let sign = x.to_bits() & (1 << 63);
         let exp_based = f64::from_bits((-t / (t + 2.0)).to_bits() ^ sign);
         let a = x.abs();
-        // NaN compares false both ways: the arithmetic's NaN.
-        *o = if a > WIDE_TANH_ONE_ABOVE {
-            *one
-        } else if a < WIDE_TANH_IDENTITY_BELOW {
-            *x
-        } else {
-            exp_based
-        };
+        // NaN compares false both ways: the arithmetic's NaN. (`if a > ONE_ABOVE { one } else if
+        // a < IDENTITY_BELOW { x } else { exp_based }`, as masks for the reason above.)
+        *o = select_lanes(
+            a > WIDE_TANH_ONE_ABOVE,
+            *one,
+            select_lanes(a < WIDE_TANH_IDENTITY_BELOW, *x, exp_based),
+        );
     }
     out
 }
 
 /// `wide`'s `polynomial_13!` of [`EXPM1_POLY`] (Estrin's scheme, x as the linear term, no
-/// constant), each `mul_add` a product then a sum.
-#[inline(always)]
+/// constant), each `mul_add` a product then a sum: the reference of [`expm1_polynomial_lanes`].
+#[cfg(test)]
 fn expm1_polynomial(x: f64) -> f64 {
     let c = &EXPM1_POLY;
     let x2 = x * x;
@@ -236,6 +247,66 @@ fn expm1_polynomial(x: f64) -> f64 {
     let high = x4 * (x * c[11] + c[10]) + (x2 * (x * c[9] + c[8]) + (x * c[7] + c[6]));
     let low = x4 * (x2 * (x * c[5] + c[4]) + (x * c[3] + c[2])) + (x2 * (x * c[1] + c[0]) + x);
     x8 * high + low
+}
+
+/// `if condition { a } else { b }` by bit masks rather than a branch, so that a loop over the
+/// lanes that uses it stays packed (the same value as the `if`).
+#[inline(always)]
+fn select_lanes(condition: bool, a: f64, b: f64) -> f64 {
+    let mask = 0u64.wrapping_sub(u64::from(condition));
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
+/// `a · b + c` of every lane (the product rounded, then the sum: `wide`'s `mul_add` without the
+/// `fma` feature).
+#[inline(always)]
+fn mul_add_lanes(a: &LaneValues, b: &LaneValues, c: &LaneValues) -> LaneValues {
+    let mut r = [0.0; LANES];
+    for (((r, a), b), c) in r.iter_mut().zip(a).zip(b).zip(c) {
+        *r = a * b + c;
+    }
+    r
+}
+
+/// `x · c1 + c0` of every lane, for constants `c1`, `c0`.
+#[inline(always)]
+fn affine_lanes(x: &LaneValues, c1: f64, c0: f64) -> LaneValues {
+    let mut r = [0.0; LANES];
+    for (r, x) in r.iter_mut().zip(x) {
+        *r = x * c1 + c0;
+    }
+    r
+}
+
+/// `a · b` of every lane.
+#[inline(always)]
+fn mul_lanes(a: &LaneValues, b: &LaneValues) -> LaneValues {
+    let mut r = [0.0; LANES];
+    for ((r, a), b) in r.iter_mut().zip(a).zip(b) {
+        *r = a * b;
+    }
+    r
+}
+
+/// [`expm1_polynomial`] of every lane, each of its operations over all lanes before the next
+/// (the same operations in the same order per lane: its bits, tested).
+#[inline(always)]
+fn expm1_polynomial_lanes(x: &LaneValues) -> LaneValues {
+    let c = &EXPM1_POLY;
+    let x2 = mul_lanes(x, x);
+    let x4 = mul_lanes(&x2, &x2);
+    let x8 = mul_lanes(&x4, &x4);
+    let high = mul_add_lanes(
+        &x4,
+        &affine_lanes(x, c[11], c[10]),
+        &mul_add_lanes(&x2, &affine_lanes(x, c[9], c[8]), &affine_lanes(x, c[7], c[6])),
+    );
+    let low = mul_add_lanes(
+        &x4,
+        &mul_add_lanes(&x2, &affine_lanes(x, c[5], c[4]), &affine_lanes(x, c[3], c[2])),
+        &mul_add_lanes(&x2, &affine_lanes(x, c[1], c[0]), x),
+    );
+    mul_add_lanes(&x8, &high, &low)
 }
 
 /// The most [`smoothed_sign_lanes`] differs from libm's `tanh`, in units in the last place of
@@ -764,6 +835,25 @@ mod tests {
         let got = smoothed_sign_lanes(&x);
         assert!(got[3].is_nan() && got[4] == smoothed_sign_lanes(&[0.3; LANES])[4]);
     }
+    /// [`expm1_polynomial_lanes`] gives [`expm1_polynomial`]'s bits in every lane, over the
+    /// reduced arguments' range (|v| <= ln 2 / 2) and beyond, signed zeros and subnormals included.
+    #[test]
+    fn the_lanes_expm1_polynomial_is_the_scalar_one_bit_for_bit() {
+        use rand::{rngs::SmallRng, Rng, SeedableRng};
+        let mut rng = SmallRng::seed_from_u64(37);
+        for round in 0..50_000 {
+            let range = if round % 2 == 0 { 0.35 } else { 3.0 };
+            let mut v: LaneValues = std::array::from_fn(|_| rng.random_range(-range..range));
+            if round % 7 == 0 {
+                v[round % LANES] = [0.0, -0.0, 5e-324, -1e-310][round % 4];
+            }
+            let got = expm1_polynomial_lanes(&v);
+            for (g, x) in got.iter().zip(&v) {
+                assert_eq!(g.to_bits(), expm1_polynomial(*x).to_bits(), "at {x:e}");
+            }
+        }
+    }
+
     /// [`PowerModel::total_lanes`] gives [`PowerModel::total`]'s bits in every lane under every
     /// policy, with signed zeros, mixed signs and non-finite powers among the axes.
     #[test]

@@ -2,7 +2,7 @@
 //! streamed sample by sample so the scan's hot loop allocates nothing.
 
 use crate::drive::{PowerModel, Regen};
-use crate::lanes::{rnea_lanes, LaneData, LaneValues, LANES};
+use crate::lanes::{rnea_lanes, run_lane_kernel, LaneData, LaneKernel, LaneValues, LANES};
 use crate::rnea::{rnea, DynamicsData, DynamicsModel};
 
 /// One sample for [`EnergyWorkspace::push_samples`]: time (s), `q`, `qd`, `qdd`.
@@ -82,11 +82,10 @@ pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2:
     }
     // Six joints (every bundled robot) get a copy of the loop with the row length known, which
     // the compiler unrolls and packs two values per instruction: the same operations per value.
-    if d == SIX_JOINTS {
-        interior_differences(x, y, SIX_JOINTS, d1, d2);
-    } else {
-        interior_differences(x, y, d, d1, d2);
-    }
+    // Compiled for AVX where the CPU has it ([`run_lane_kernel`]; the same operations in wider
+    // registers, with three-operand instructions instead of register copies). Measured
+    // (callgrind, the 100 mm scan): 59 -> 45 M instructions.
+    run_lane_kernel(InteriorDifferences { x, y, d, d1, d2 });
     // Ends: derivative of the parabola through the first (last) three points.
     for (k, k1, k2) in [(0, 1, 2), (n - 1, n - 2, n - 3)] {
         let (t0, t1, t2) = (x[k], x[k1], x[k2]);
@@ -100,8 +99,42 @@ pub fn central_differences(x: &[f64], y: &[f64], dof: usize, d1: &mut [f64], d2:
     }
 }
 
-/// The row length [`central_differences`] specialises for.
+/// Lane `l` of each of `lanes` (joint-major) set to the values of one sample: for `N` joints
+/// (all slices `N` long) or, `N` being 0, for the slices' own (equal) length.
+#[inline(always)]
+fn set_lane<const N: usize>(lanes: [&mut [LaneValues]; 3], values: [&[f64]; 3], l: usize) {
+    for (lanes, values) in lanes.into_iter().zip(values) {
+        let len = if N == 0 { lanes.len() } else { N };
+        for (lane, v) in lanes[..len].iter_mut().zip(&values[..len]) {
+            lane[l] = *v;
+        }
+    }
+}
+
+/// The row length [`central_differences`] and [`set_lane`] specialise for.
 const SIX_JOINTS: usize = 6;
+
+/// The interior rows of [`central_differences`] as a [`LaneKernel`] (`x.len() >= 3`, `d > 0`).
+struct InteriorDifferences<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    d: usize,
+    d1: &'a mut [f64],
+    d2: &'a mut [f64],
+}
+
+impl LaneKernel for InteriorDifferences<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let Self { x, y, d, d1, d2 } = self;
+        if d == SIX_JOINTS {
+            interior_differences(x, y, SIX_JOINTS, d1, d2);
+        } else {
+            interior_differences(x, y, d, d1, d2);
+        }
+    }
+}
 
 /// The interior rows of [`central_differences`] (`x.len() >= 3`, `d > 0`).
 #[inline(always)]
@@ -414,9 +447,12 @@ impl EnergyWorkspace {
                 let (_, q, qd, qdd) = *b;
                 fits &= q.len() == n && qd.len() == n && qdd.len() == n;
                 if fits {
-                    let lanes = self.lane_q.iter_mut().zip(&mut self.lane_qd).zip(&mut self.lane_qdd);
-                    for (((lq, lqd), lqdd), ((q, qd), qdd)) in lanes.zip(q.iter().zip(qd).zip(qdd)) {
-                        (lq[l], lqd[l], lqdd[l]) = (*q, *qd, *qdd);
+                    let lanes = [&mut self.lane_q[..], &mut self.lane_qd[..], &mut self.lane_qdd[..]];
+                    // Six joints (every bundled robot): a copy with the length known, unrolled.
+                    if n == SIX_JOINTS {
+                        set_lane::<SIX_JOINTS>(lanes, [q, qd, qdd], l);
+                    } else {
+                        set_lane::<0>(lanes, [q, qd, qdd], l);
                     }
                 }
             }
@@ -555,7 +591,17 @@ impl EnergyWorkspace {
     /// (adding a finite or infinite term to it never gives a finite value), so it is finite at the
     /// end only if it was at every sample. The sum may also overflow with finite values; then the
     /// sample-by-sample path decides, as it does.
+    ///
+    /// Compiled for AVX (AVX-512F) where the CPU has it ([`run_lane_kernel`]): the same
+    /// operations, the lane loops in wider registers. Measured (callgrind, the 100 mm scan):
+    /// 106 -> 67 M instructions.
     fn accumulate_lanes(&mut self, power: &PowerModel, t: &LaneValues) -> bool {
+        run_lane_kernel(AccumulateLanes { ws: self, power, t })
+    }
+
+    /// The body of [`Self::accumulate_lanes`], inlined into each of its builds.
+    #[inline(always)]
+    fn accumulate_lanes_here(&mut self, power: &PowerModel, t: &LaneValues) -> bool {
         let n = self.out.tau.len();
         if n == 0
             || self.batch_next.len() != n
@@ -636,8 +682,13 @@ impl EnergyWorkspace {
                 ts += tau_terms[l];
                 ms += tm_terms[l];
             }
+            // `peak.max(|tm|)` of the sample-by-sample path as a compare and select (one
+            // instruction instead of `max`'s NaN handling): the same value wherever the batch is
+            // kept, since a NaN motor torque fails the probe below, and the values compared are
+            // then never NaN nor -0 (absolute values, from a peak that starts at +0).
             for tm in tm {
-                peak = peak.max(tm.abs());
+                let magnitude = tm.abs();
+                peak = if magnitude > peak { magnitude } else { peak };
             }
             probe += (e + ts) + ms;
             *next = AxisState {
@@ -811,6 +862,21 @@ impl EnergyWorkspace {
     }
 }
 
+/// [`EnergyWorkspace::accumulate_lanes`] as a [`LaneKernel`].
+struct AccumulateLanes<'a> {
+    ws: &'a mut EnergyWorkspace,
+    power: &'a PowerModel,
+    t: &'a LaneValues,
+}
+
+impl LaneKernel for AccumulateLanes<'_> {
+    type Output = bool;
+    #[inline(always)]
+    fn run(self) -> bool {
+        self.ws.accumulate_lanes_here(self.power, self.t)
+    }
+}
+
 /// Energy of a whole trajectory; `each` sees every sample's outputs until the first non-finite
 /// one, which ends the integration with [`crate::DynamicsError::NonFinite`]. To write the time
 /// series, use [`crate::export::write_energy_csv`] (it streams).
@@ -873,6 +939,123 @@ mod tests {
             }
         }
     }
+    /// [`central_differences`]' interior in the build it dispatches to (AVX where the CPU has
+    /// it) gives the bits of the baseline-instruction build, for six columns and others.
+    #[test]
+    fn the_dispatched_differences_give_the_baseline_bits() {
+        let mut rng = SmallRng::seed_from_u64(9);
+        for round in 0..200 {
+            let n = rng.random_range(3..400);
+            let mut x = vec![0.0];
+            for _ in 1..n {
+                x.push(x.last().unwrap() + rng.random_range(1e-4..5e-3));
+            }
+            let d = [SIX_JOINTS, 1, 5, 7][round % 4];
+            let y: Vec<f64> = (0..n * d).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let (mut d1, mut d2) = (vec![0.0; n * d], vec![0.0; n * d]);
+            central_differences(&x, &y, d, &mut d1, &mut d2);
+            let (mut b1, mut b2) = (vec![0.0; n * d], vec![0.0; n * d]);
+            InteriorDifferences {
+                x: &x,
+                y: &y,
+                d,
+                d1: &mut b1,
+                d2: &mut b2,
+            }
+            .run();
+            let bits = |v: &[f64]| v[d..(n - 1) * d].iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+            assert_eq!(bits(&d1), bits(&b1), "d1, {n} rows of {d}");
+            assert_eq!(bits(&d2), bits(&b2), "d2, {n} rows of {d}");
+        }
+    }
+
+    /// Every piece of an [`EnergyWorkspace`]'s integration state, as bits.
+    fn state_bits(ws: &EnergyWorkspace) -> Vec<u64> {
+        let o = &ws.out;
+        let vectors = [
+            &o.tau,
+            &o.tau_motor,
+            &o.p_axis,
+            &ws.prev_p_axis,
+            &ws.prev_tau_sq,
+            &ws.prev_tm_sq,
+            &ws.energy_axis,
+            &ws.tau_sq_int,
+            &ws.tm_sq_int,
+            &ws.peak_tm,
+            &ws.bus_j,
+        ];
+        let scalars = [
+            o.p_total,
+            o.energy,
+            ws.prev_t,
+            ws.prev_p_total,
+            ws.start_t,
+            ws.peak_p,
+            ws.dc_link_j,
+        ];
+        let mut bits: Vec<u64> = vectors
+            .iter()
+            .flat_map(|v| v.iter())
+            .chain(&scalars)
+            .map(|x| x.to_bits())
+            .collect();
+        bits.push(ws.count as u64);
+        bits
+    }
+
+    /// [`EnergyWorkspace::accumulate_lanes`] in the build it dispatches to (AVX where the CPU has
+    /// it) leaves the state of the baseline-instruction build, bit for bit, and the same answer,
+    /// under every policy, at the first batch and later ones, with zeros, signed zeros, equal
+    /// motor torques and non-finite values among the lanes.
+    #[test]
+    fn the_dispatched_lane_integration_gives_the_baseline_bits() {
+        let robot = ps_model::load_urdf(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb1600/irb1600_10_12.urdf"),
+            &ps_model::UrdfOptions::default(),
+        )
+        .unwrap();
+        let model = DynamicsModel::new(&robot, None);
+        let mut rng = SmallRng::seed_from_u64(71);
+        for regen in [Regen::DcBus, Regen::None, Regen::Full, Regen::DcLink] {
+            let power = PowerModel::new(None, regen);
+            let mut ws = EnergyWorkspace::new(&model);
+            let mut time = 0.0;
+            for round in 0..400 {
+                let value = |rng: &mut SmallRng| match rng.random_range(0..40) {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => 7.5,
+                    3 if round % 11 == 0 => f64::NAN,
+                    4 if round % 13 == 0 => f64::INFINITY,
+                    _ => rng.random_range(-300.0..300.0),
+                };
+                for lanes in [&mut ws.lane_tau, &mut ws.lane_tau_motor, &mut ws.lane_p_axis] {
+                    for lane in lanes.iter_mut() {
+                        lane.iter_mut().for_each(|x| *x = value(&mut rng));
+                    }
+                }
+                let t: LaneValues = std::array::from_fn(|l| time + 0.004 * (l + 1) as f64);
+                let mut baseline = ws.clone();
+                let kept = ws.accumulate_lanes(&power, &t);
+                let baseline_kept = AccumulateLanes {
+                    ws: &mut baseline,
+                    power: &power,
+                    t: &t,
+                }
+                .run();
+                assert_eq!(kept, baseline_kept, "{regen}, round {round}");
+                assert_eq!(state_bits(&ws), state_bits(&baseline), "{regen}, round {round}");
+                if kept {
+                    time = t[LANES - 1];
+                }
+                if round % 50 == 49 {
+                    ws.reset();
+                }
+            }
+        }
+    }
+
     /// The interior rows by division, as before the per-row reciprocals: the reference.
     fn interior_by_division(x: &[f64], y: &[f64], d: usize, k: usize, i: usize) -> (f64, f64, f64) {
         let (a, b, c) = (y[(k - 1) * d + i], y[k * d + i], y[(k + 1) * d + i]);

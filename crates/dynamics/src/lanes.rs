@@ -402,6 +402,52 @@ pub(crate) fn has_avx512f() -> bool {
         && std::is_x86_feature_detected!("f16c")
 }
 
+/// A computation on lane arrays for [`run_lane_kernel`], which compiles it once per instruction
+/// set: `run` must be `#[inline(always)]`, so that each build below gets its own copy of it
+/// (an out-of-line body would be compiled for the baseline instructions only).
+pub(crate) trait LaneKernel {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `kernel` compiled for AVX-512F or AVX where the CPU has them, else for the baseline
+/// instructions. Every build rounds each operation as SSE2 does and fuses nothing (Rust never
+/// contracts `a * b + c`), so all give the same bits; only the register width differs.
+#[inline(always)]
+pub(crate) fn run_lane_kernel<K: LaneKernel>(kernel: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx512f() {
+        // SAFETY: the CPU has AVX-512F and what enabling it implies, just checked.
+        return unsafe { run_lane_kernel_avx512(kernel) };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, just checked.
+        return unsafe { run_lane_kernel_avx(kernel) };
+    }
+    kernel.run()
+}
+
+/// [`run_lane_kernel`]'s AVX build.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+pub(crate) unsafe fn run_lane_kernel_avx<K: LaneKernel>(kernel: K) -> K::Output {
+    kernel.run()
+}
+
+/// [`run_lane_kernel`]'s AVX-512F build.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn run_lane_kernel_avx512<K: LaneKernel>(kernel: K) -> K::Output {
+    kernel.run()
+}
+
 /// Joint torques of [`LANES`] states at once: `tau[i][l]` is [`crate::rnea`]'s torque of joint `i`
 /// at the state `q[i][l]`, `qd[i][l]`, `qdd[i][l]` (joint `i`, lane `l`), up to the rounding of
 /// the lanes' sines and cosines ([`sin_cos_lanes`]; see the module's note for the bound).
