@@ -1,5 +1,5 @@
 //! Dynamics for placement-scan: recursive Newton-Euler inverse dynamics, gravity torques and the
-//! mass matrix ([`rnea`]; [`lanes`] evaluates it for four samples at once), the drive and power model ([`drive`]), and the energy of a joint
+//! mass matrix ([`rnea`]; [`lanes`] evaluates it for eight samples at once), the drive and power model ([`drive`]), and the energy of a joint
 //! trajectory ([`energy`]).
 //!
 //! Frames and units: joint torques are about the joint axes (N·m), gravity is a vector in the
