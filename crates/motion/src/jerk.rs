@@ -42,7 +42,16 @@ pub struct JerkBuffers {
     /// run two lanes per instruction, before the serial sum of `Φ`.
     roots: Vec<f64>,
     taus: Vec<f64>,
-    hull: Vec<usize>,
+    hull: Vec<HullVertex>,
+}
+
+/// A vertex of [`below_lower_hull`]'s hull: node `index` with its `s` and `x + Φ`, kept with
+/// the index so that the hull's tests read them without a lookup per vertex.
+#[derive(Clone, Copy, Debug)]
+struct HullVertex {
+    index: usize,
+    s: f64,
+    lifted: f64,
 }
 
 /// Duration of a segment of length `h` between `x0` and `x1` (infinite when both are zero).
@@ -423,8 +432,8 @@ pub fn backward_sweep_and_concave_pass(
 }
 
 /// [`backward_sweep`]; `shortcut` and `predict` as in [`forward_sweep_with`]; `record` gets
-/// every node's final `√max(x, 0)` in `roots` and every segment's time from them in `taus`, as
-/// [`concave_pass`] computes them (for [`backward_sweep_and_concave_pass`]).
+/// every segment's time from its nodes' final `√max(x, 0)` in `taus`, as [`concave_pass`]
+/// computes them (for [`backward_sweep_and_concave_pass`], which needs only the times).
 #[inline(always)]
 fn backward_sweep_with(
     s: &[f64],
@@ -440,8 +449,6 @@ fn backward_sweep_with(
         return;
     }
     if let Some(buf) = record.as_deref_mut() {
-        buf.roots.clear();
-        buf.roots.resize(n, 0.0);
         buf.taus.clear();
         buf.taus.resize(n - 1, 0.0);
     }
@@ -456,7 +463,6 @@ fn backward_sweep_with(
             if let Some(buf) = record.as_deref_mut() {
                 // Nothing moves `x_j` here (only segment j would): both ends are final.
                 let (root0, root1) = (x[j].max(0.0).sqrt(), x[j + 1].max(0.0).sqrt());
-                (buf.roots[j], buf.roots[j + 1]) = (root0, root1);
                 buf.taus[j] = segment_time_from_roots(h, root0, root1);
             }
             continue;
@@ -499,7 +505,6 @@ fn backward_sweep_with(
         carried_root = Some(root0);
         if let Some(buf) = record.as_deref_mut() {
             // `root1 + root0` is `root0 + root1` (commutative): the concave pass's segment time.
-            (buf.roots[j], buf.roots[j + 1]) = (root0, root1);
             buf.taus[j] = next_tau;
         }
     }
@@ -530,15 +535,23 @@ pub fn concave_pass(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) 
 /// [`concave_pass`] with `buf.taus` holding the segment times of `x` (`n - 1` of them, `n >= 3`).
 fn concave_pass_from_times(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBuffers) {
     let n = x.len();
-    // Φ with slope (in acceleration units) rising by J T_j at every interior node.
+    let (s, taus) = (&s[..n], &buf.taus[..n - 1]);
+    // Φ with slope (in acceleration units) rising by J T_j at every interior node, and `x + Φ`
+    // (the points whose hull the pass takes) in the same loop, with Φ and the slope in
+    // registers: the same operations in the same order as one loop per array.
     buf.phi.clear();
     buf.phi.resize(n, 0.0);
-    let mut slope = 0.0;
-    let taus = &buf.taus[..n - 1];
+    buf.lifted.clear();
+    buf.lifted.resize(n, 0.0);
+    let (phi, lifted) = (&mut buf.phi[..n], &mut buf.lifted[..n]);
+    let (mut slope, mut phi_j) = (0.0, 0.0);
+    lifted[0] = x[0] + phi_j;
     let mut prev_tau = taus[0];
     for j in 1..n {
         let h = s[j] - s[j - 1];
-        buf.phi[j] = buf.phi[j - 1] + 2.0 * h * slope;
+        phi_j += 2.0 * h * slope;
+        phi[j] = phi_j;
+        lifted[j] = x[j] + phi_j;
         if j + 1 < n {
             let tau = taus[j];
             let t = 0.5 * (prev_tau + tau);
@@ -551,38 +564,42 @@ fn concave_pass_from_times(s: &[f64], x: &mut [f64], jerk: f64, buf: &mut JerkBu
     below_lower_hull(s, x, buf);
 }
 
-/// `x` lowered to the lower convex hull of (s, x + Φ) less Φ (`buf.phi`, filled by the caller):
-/// the concave pass's second half.
+/// `x` lowered to the lower convex hull of (s, x + Φ) less Φ (`buf.phi` and `buf.lifted` = `x +
+/// Φ`, filled by the caller): the concave pass's second half.
 fn below_lower_hull(s: &[f64], x: &mut [f64], buf: &mut JerkBuffers) {
     let n = x.len();
-    // Lower convex hull of (s, x + Φ) (monotone chain). `x + Φ` once per node: the hull's
-    // vertices keep their `x` below, so the values stay those of `x` as given.
-    buf.lifted.clear();
-    buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
-    let g = &buf.lifted[..n];
-    buf.hull.clear();
-    for k in 0..n {
-        while buf.hull.len() >= 2 {
-            let (p, q) = (buf.hull[buf.hull.len() - 2], buf.hull[buf.hull.len() - 1]);
-            let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
+    // Lower convex hull of (s, x + Φ) (monotone chain). The hull's vertices keep their `x`
+    // below, so the values stay those of `x` as given.
+    let (s, g, phi) = (&s[..n], &buf.lifted[..n], &buf.phi[..n]);
+    let hull = &mut buf.hull;
+    hull.clear();
+    for (k, (&sk, &gk)) in s.iter().zip(g).enumerate() {
+        while let [.., p, q] = hull[..] {
+            let cross = (q.s - p.s) * (gk - p.lifted) - (q.lifted - p.lifted) * (sk - p.s);
             if cross <= 0.0 {
-                buf.hull.pop();
+                hull.pop();
             } else {
                 break;
             }
         }
-        buf.hull.push(k);
+        hull.push(HullVertex {
+            index: k,
+            s: sk,
+            lifted: gk,
+        });
     }
-    for w in 1..buf.hull.len() {
-        let (p, q) = (buf.hull[w - 1], buf.hull[w]);
-        let (gp, gq) = (g[p], g[q]);
-        let span = s[q] - s[p];
+    for w in hull.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let (gp, gq) = (p.lifted, q.lifted);
+        let span = q.s - p.s;
         if span <= 0.0 {
             continue;
         }
-        for k in p + 1..q {
-            let hull = gp + (gq - gp) * (s[k] - s[p]) / span;
-            x[k] = (hull - buf.phi[k]).max(0.0).min(x[k]);
+        let inside = p.index + 1..q.index;
+        let nodes = x[inside.clone()].iter_mut().zip(&s[inside.clone()]).zip(&phi[inside]);
+        for ((x, &sk), &phi) in nodes {
+            let hull = gp + (gq - gp) * (sk - p.s) / span;
+            *x = (hull - phi).max(0.0).min(*x);
         }
     }
 }
@@ -890,7 +907,41 @@ mod tests {
                 prev_tau = tau;
             }
         }
-        below_lower_hull(s, x, buf);
+        below_lower_hull_by_index(s, x, buf);
+    }
+
+    /// [`below_lower_hull`] before its hull kept each vertex's values (an index per vertex, its
+    /// values looked up at every test) and before `x + Φ` came from the caller.
+    fn below_lower_hull_by_index(s: &[f64], x: &mut [f64], buf: &mut JerkBuffers) {
+        let n = x.len();
+        buf.lifted.clear();
+        buf.lifted.extend(x.iter().zip(&buf.phi).map(|(x, phi)| x + phi));
+        let g = &buf.lifted[..n];
+        let mut hull: Vec<usize> = Vec::new();
+        for k in 0..n {
+            while hull.len() >= 2 {
+                let (p, q) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+                let cross = (s[q] - s[p]) * (g[k] - g[p]) - (g[q] - g[p]) * (s[k] - s[p]);
+                if cross <= 0.0 {
+                    hull.pop();
+                } else {
+                    break;
+                }
+            }
+            hull.push(k);
+        }
+        for w in 1..hull.len() {
+            let (p, q) = (hull[w - 1], hull[w]);
+            let (gp, gq) = (g[p], g[q]);
+            let span = s[q] - s[p];
+            if span <= 0.0 {
+                continue;
+            }
+            for k in p + 1..q {
+                let hull = gp + (gq - gp) * (s[k] - s[p]) / span;
+                x[k] = (hull - buf.phi[k]).max(0.0).min(x[k]);
+            }
+        }
     }
 
     /// [`concave_pass`] gives the bits of the one-loop pass it replaces: random profiles with

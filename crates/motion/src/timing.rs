@@ -468,6 +468,56 @@ fn speed_limit_sq_every_axis(v: f64, dq: &[f64], speed: &[f64], margin: f64) -> 
     x
 }
 
+/// True when some axis moves more than `max_step_rad` from `seed` to `q`: `|q_i - seed_i| >
+/// max_step_rad` for some `i`, the test of [`MotionPlanner::build_grid`]'s loop over the axes,
+/// evaluated on every axis without an early exit (six axes as arrays, which LLVM vectorises).
+#[inline(always)]
+fn any_step_above(q: &[f64], seed: &[f64], max_step_rad: f64) -> bool {
+    let above = |q: &[f64], seed: &[f64]| {
+        q.iter()
+            .zip(seed)
+            .fold(false, |any, (&q, &seed)| any | ((q - seed).abs() > max_step_rad))
+    };
+    if let (Ok(q), Ok(seed)) = (<&[f64; 6]>::try_from(q), <&[f64; 6]>::try_from(seed)) {
+        return above(q, seed);
+    }
+    above(q, seed)
+}
+
+/// Hermite interpolation of one sample's joint values between timing nodes `j` and `j + 1`:
+/// `row_i = h00 q0_i + h10 hs q0'_i + h01 q1_i + h11 hs q1'_i` with `q` and `dq` the two nodes'
+/// rows (`2 dof` values, node `j` first) and `basis` = (h00, h10, h01, h11). Six axes as arrays
+/// (no bounds check per axis), else slices; the same operations either way.
+#[inline(always)]
+fn hermite_row(row: &mut [f64], q: &[f64], dq: &[f64], basis: [f64; 4], hs: f64) {
+    if let (Ok(row), Ok(q), Ok(dq)) = (
+        <&mut [f64; 6]>::try_from(&mut *row),
+        <&[f64; 12]>::try_from(q),
+        <&[f64; 12]>::try_from(dq),
+    ) {
+        return hermite_row_axes(row, q, dq, basis, hs);
+    }
+    hermite_row_axes(row, q, dq, basis, hs)
+}
+
+/// [`hermite_row`] over slices or arrays of axes.
+#[inline(always)]
+fn hermite_row_axes<R: AsMut<[f64]> + ?Sized, Q: AsRef<[f64]> + ?Sized>(
+    row: &mut R,
+    q: &Q,
+    dq: &Q,
+    basis: [f64; 4],
+    hs: f64,
+) {
+    let [h00, h10, h01, h11] = basis;
+    let row = row.as_mut();
+    let (q0, q1) = q.as_ref().split_at(row.len());
+    let (dq0, dq1) = dq.as_ref().split_at(row.len());
+    for ((((v, &q0), &q1), &dq0), &dq1) in row.iter_mut().zip(q0).zip(q1).zip(dq0).zip(dq1) {
+        *v = h00 * q0 + h10 * hs * dq0 + h01 * q1 + h11 * hs * dq1;
+    }
+}
+
 /// Time step (s) of the S-curve's jerk phase between the extra timing nodes near stops.
 const RAMP_NODE_TIME: f64 = 0.004;
 
@@ -950,6 +1000,13 @@ pub struct MotionPlanner<'a> {
     /// The TCP pose in the work-object frame at every node of `grid_s` (placement-independent,
     /// so computed once, not per placement).
     grid_tcp_in_wobj: Vec<Pose>,
+    /// The programmed path speed (m/s) at every node of `grid_s` ([`GeometricPath::speed_limit_at`],
+    /// placement-independent, so looked up once, not per placement).
+    grid_speed_limit: Vec<f64>,
+    /// Per node of `grid_s`: which of the path's first [`NODE_ROTATION_CLASSES`] distinct TCP
+    /// rotations (bitwise) its pose has, or [`NO_ROTATION_CLASS`] for one beyond those; the
+    /// placement-independent half of [`NodeTargets`]'s search for a node's rotation products.
+    grid_rotation_class: Vec<u8>,
     stretches: Vec<(usize, usize)>,
     /// Motor torque limits of the timing (`torque_policy` SlowDown), if given.
     torque: Option<&'a TorqueLimits>,
@@ -979,6 +1036,9 @@ struct NodeTargets<'p> {
     frame: Pose,
     tail: Pose,
     entries: [Option<RotationProducts>; NODE_TARGET_ROTATIONS],
+    /// The products of each rotation class of the planner's nodes (see
+    /// [`MotionPlanner::grid_rotation_class`]), computed at its first node.
+    classes: [Option<RotationProducts>; NODE_ROTATION_CLASSES],
     /// The entry used last (looked at first) and the one to replace next.
     last: usize,
     next: usize,
@@ -991,6 +1051,39 @@ struct NodeTargets<'p> {
 /// TCP rotations whose products [`NodeTargets`] keeps (the bundled ISO cube has 14 bitwise
 /// variants of its one orientation, most nodes use a few of them).
 const NODE_TARGET_ROTATIONS: usize = 8;
+
+/// Distinct TCP rotations of a path whose nodes get a class of their own (the bundled ISO cube
+/// has 14); nodes with further rotations take [`NodeTargets`]'s search.
+const NODE_ROTATION_CLASSES: usize = 32;
+
+/// The class of a node whose rotation is not among the first [`NODE_ROTATION_CLASSES`].
+const NO_ROTATION_CLASS: u8 = u8::MAX;
+
+/// Per pose: the index of its rotation among the first [`NODE_ROTATION_CLASSES`] distinct
+/// rotations (bit for bit) in order of appearance, else [`NO_ROTATION_CLASS`].
+fn rotation_classes(poses: &[Pose]) -> Vec<u8> {
+    let mut distinct: Vec<&Matrix3<f64>> = Vec::with_capacity(NODE_ROTATION_CLASSES);
+    let mut classes = Vec::with_capacity(poses.len());
+    let mut previous = NO_ROTATION_CLASS;
+    for p in poses {
+        // Neighbouring nodes mostly share their rotation: the previous node's class first.
+        let same_as_previous = distinct
+            .get(previous as usize)
+            .is_some_and(|r| NodeTargets::same_bits(r, &p.rotation));
+        if !same_as_previous {
+            previous = match distinct.iter().position(|r| NodeTargets::same_bits(r, &p.rotation)) {
+                Some(k) => k as u8,
+                None if distinct.len() < NODE_ROTATION_CLASSES => {
+                    distinct.push(&p.rotation);
+                    (distinct.len() - 1) as u8
+                }
+                None => NO_ROTATION_CLASS,
+            };
+        }
+        classes.push(previous);
+    }
+    classes
+}
 
 /// The products of one TCP rotation (see [`NodeTargets`]).
 #[derive(Clone, Copy)]
@@ -1018,6 +1111,7 @@ impl<'p> NodeTargets<'p> {
             frame,
             tail,
             entries: [None; NODE_TARGET_ROTATIONS],
+            classes: [None; NODE_ROTATION_CLASSES],
             last: 0,
             next: 0,
             lanes: OpwLanes::default(),
@@ -1045,16 +1139,49 @@ impl<'p> NodeTargets<'p> {
                 }
             }
         }
-        let head_rotation = self.frame.rotation * tcp_rotation;
-        let e = RotationProducts {
-            tcp_rotation: *tcp_rotation,
-            offset: head_rotation * self.tail.translation,
-            rotation: head_rotation * self.tail.rotation,
-        };
+        let e = self.compute_products(tcp_rotation);
         self.entries[self.next] = Some(e);
         self.last = self.next;
         self.next = (self.next + 1) % NODE_TARGET_ROTATIONS;
         e
+    }
+
+    /// The products of `tcp_rotation` computed (no entry looked at or kept).
+    #[inline]
+    fn compute_products(&self, tcp_rotation: &Matrix3<f64>) -> RotationProducts {
+        let head_rotation = self.frame.rotation * tcp_rotation;
+        RotationProducts {
+            tcp_rotation: *tcp_rotation,
+            offset: head_rotation * self.tail.translation,
+            rotation: head_rotation * self.tail.rotation,
+        }
+    }
+
+    /// [`Self::at`] for a node of rotation class `class` (see
+    /// [`MotionPlanner::grid_rotation_class`]): the products of the class once per placement, so
+    /// the same bits as [`Self::at`] without its search through the entries.
+    #[inline]
+    fn at_node(&mut self, tcp_in_wobj: &Pose, class: u8) -> Pose {
+        let Some(slot) = self.classes.get(class as usize) else {
+            return self.at(tcp_in_wobj);
+        };
+        let e = match slot {
+            Some(e) => *e,
+            None => {
+                let e = self.compute_products(&tcp_in_wobj.rotation);
+                self.classes[class as usize] = Some(e);
+                e
+            }
+        };
+        self.target(&e, tcp_in_wobj)
+    }
+
+    /// The target for the TCP pose `tcp_in_wobj` from its rotation's products `e`.
+    #[inline(always)]
+    fn target(&self, e: &RotationProducts, tcp_in_wobj: &Pose) -> Pose {
+        // Pose::compose's translation: rotation * translation + translation.
+        let tcp_in_frame = self.frame.rotation * tcp_in_wobj.translation + self.frame.translation;
+        Pose::new(e.rotation, e.offset + tcp_in_frame)
     }
 
     /// The target for the TCP pose `tcp_in_wobj`: the OPW flange in the OPW base for an OPW
@@ -1062,9 +1189,7 @@ impl<'p> NodeTargets<'p> {
     #[inline]
     fn at(&mut self, tcp_in_wobj: &Pose) -> Pose {
         let e = self.products(&tcp_in_wobj.rotation);
-        // Pose::compose's translation: rotation * translation + translation.
-        let tcp_in_frame = self.frame.rotation * tcp_in_wobj.translation + self.frame.translation;
-        Pose::new(e.rotation, e.offset + tcp_in_frame)
+        self.target(&e, tcp_in_wobj)
     }
 }
 
@@ -1209,7 +1334,9 @@ impl<'a> MotionPlanner<'a> {
             stretches.push((first, grid_s.len() - 1));
         }
         let joint_nodes = crate::joint_move::joint_nodes(path, &grid_s, &stretches);
-        let grid_tcp_in_wobj = grid_s.iter().map(|&s| path.pose_at(s)).collect();
+        let grid_tcp_in_wobj: Vec<Pose> = grid_s.iter().map(|&s| path.pose_at(s)).collect();
+        let grid_speed_limit = grid_s.iter().map(|&s| path.speed_limit_at(s)).collect();
+        let grid_rotation_class = rotation_classes(&grid_tcp_in_wobj);
         Ok(MotionPlanner {
             path,
             ik,
@@ -1218,6 +1345,8 @@ impl<'a> MotionPlanner<'a> {
             options,
             grid_s,
             grid_tcp_in_wobj,
+            grid_speed_limit,
+            grid_rotation_class,
             stretches,
             torque: None,
             joint_nodes,
@@ -1313,7 +1442,9 @@ impl<'a> MotionPlanner<'a> {
                     _ => {
                         let last = self.grid_tcp_in_wobj.len() - 1;
                         for lane in 0..OPW_LANES {
-                            targets.lanes.targets[lane] = targets.at(&self.grid_tcp_in_wobj[(j + lane).min(last)]);
+                            let node = (j + lane).min(last);
+                            targets.lanes.targets[lane] =
+                                targets.at_node(&self.grid_tcp_in_wobj[node], self.grid_rotation_class[node]);
                         }
                         opw.prepare_lanes(&mut targets.lanes, self.options.config);
                         targets.lanes_first = j;
@@ -1325,7 +1456,7 @@ impl<'a> MotionPlanner<'a> {
             // A seed or output of the wrong length: solve_near says so.
             (Some(_), _, _) => return self.solve_pose(targets.wobj_in_base, tcp_in_wobj, s, j, seed, tracking, q),
             (None, _, _) => {
-                let target = targets.at(tcp_in_wobj);
+                let target = targets.at_node(tcp_in_wobj, self.grid_rotation_class[j]);
                 self.ik.solve_near(&target, self.options.config, seed, tracking, q)
             }
         };
@@ -1437,7 +1568,9 @@ impl<'a> MotionPlanner<'a> {
                     kind: sing.describe(),
                 });
             }
-            if j > 0 {
+            // The axes' steps all at once first (no branch per axis); the loop in axis order only
+            // when one is too long, to name the first such axis.
+            if j > 0 && any_step_above(q, seed, o.max_joint_step_rad) {
                 for i in 0..dof {
                     let step = (q[i] - seed[i]).abs();
                     if step > o.max_joint_step_rad {
@@ -1598,7 +1731,8 @@ impl<'a> MotionPlanner<'a> {
         cache.reset(m);
         let slow_down = self.options.policy == SpeedPolicy::SlowDown;
         for j in 0..m {
-            let v = self.path.speed_limit_at(ws.grid_s[j]);
+            // `ws.grid_s` is a copy of `self.grid_s` (build_grid): the same node, so the same speed.
+            let v = self.grid_speed_limit[j];
             let mut x = if slow_down {
                 speed_limit_sq(v, &ws.grid_dq[j * dof..(j + 1) * dof], &self.limits.speed, margin)
             } else {
@@ -1705,34 +1839,49 @@ impl<'a> MotionPlanner<'a> {
         let m = ws.grid_s.len();
         let mut lowered: f64 = 0.0;
         let mut cache = std::mem::take(&mut ws.bounds_cache);
+        // The profile out of `ws` while the passes run (the bounds read the path derivatives and
+        // torque terms, never `grid_x`), so that it and the nodes' positions are plain slices
+        // of `m` values: no bounds check per node.
+        let mut profile = std::mem::take(&mut ws.grid_x);
+        let (x, s) = (&mut profile[..m], &ws.grid_s[..m]);
+        let before = before.map(|b| &b[..m]);
         let changed = |x: &[f64], j: usize| before.is_none_or(|b| x[j] != b[j]);
+        // How far a pass lowers a node, taken only where it does (`x_old > reach`): elsewhere
+        // `x_old - reach` is not positive or NaN and leaves `lowered` (from 0 up) as it is, but
+        // for the sign of a zero, which the caller's comparison does not see.
+        let record = |lowered: &mut f64, x_old: f64, reach: f64| {
+            if x_old > reach {
+                *lowered = lowered.max(x_old - reach);
+            }
+        };
         // Forward pass. Where the velocity terms (q'' ṡ², B ṡ²) leave only decelerations
         // feasible (hi < 0), the TCP must slow down: holding its speed would break the limit.
         for j in 0..m - 1 {
-            if !changed(&ws.grid_x, j) {
+            if !changed(x, j) {
                 continue;
             }
-            let ds = ws.grid_s[j + 1] - ws.grid_s[j];
-            let (lo, hi) = self.accel_bounds_cached(ws, &mut cache, j, ws.grid_x[j]);
+            let ds = s[j + 1] - s[j];
+            let (lo, hi) = self.accel_bounds_cached(ws, &mut cache, j, x[j]);
             // An empty interval (a node above its limit curve by rounding): the limit curve
             // bounds the next node.
             let hi = if lo <= hi { hi } else { 0.0 };
-            let reach = (ws.grid_x[j] + 2.0 * ds * hi).max(0.0);
-            lowered = lowered.max(ws.grid_x[j + 1] - reach);
-            ws.grid_x[j + 1] = ws.grid_x[j + 1].min(reach);
+            let reach = (x[j] + 2.0 * ds * hi).max(0.0);
+            record(&mut lowered, x[j + 1], reach);
+            x[j + 1] = x[j + 1].min(reach);
         }
         // Backward pass, likewise where only accelerations are feasible (lo > 0).
         for j in (0..m - 1).rev() {
-            if !changed(&ws.grid_x, j + 1) {
+            if !changed(x, j + 1) {
                 continue;
             }
-            let ds = ws.grid_s[j + 1] - ws.grid_s[j];
-            let (lo, hi) = self.accel_bounds_cached(ws, &mut cache, j + 1, ws.grid_x[j + 1]);
+            let ds = s[j + 1] - s[j];
+            let (lo, hi) = self.accel_bounds_cached(ws, &mut cache, j + 1, x[j + 1]);
             let lo = if lo <= hi { lo } else { 0.0 };
-            let reach = (ws.grid_x[j + 1] - 2.0 * ds * lo).max(0.0);
-            lowered = lowered.max(ws.grid_x[j] - reach);
-            ws.grid_x[j] = ws.grid_x[j].min(reach);
+            let reach = (x[j + 1] - 2.0 * ds * lo).max(0.0);
+            record(&mut lowered, x[j], reach);
+            x[j] = x[j].min(reach);
         }
+        ws.grid_x = profile;
         ws.bounds_cache = cache;
         lowered
     }
@@ -1895,18 +2044,14 @@ impl<'a> MotionPlanner<'a> {
                 -2.0 * u3 + 3.0 * u2,
                 u3 - u2,
             );
-            let (q0, q1) = (
-                &ws.grid_q[j * dof..(j + 1) * dof],
-                &ws.grid_q[(j + 1) * dof..(j + 2) * dof],
+            let nodes = j * dof..(j + 2) * dof;
+            hermite_row(
+                &mut ws.q[k * dof..(k + 1) * dof],
+                &ws.grid_q[nodes.clone()],
+                &ws.grid_dq[nodes],
+                [h00, h10, h01, h11],
+                hs,
             );
-            let (dq0, dq1) = (
-                &ws.grid_dq[j * dof..(j + 1) * dof],
-                &ws.grid_dq[(j + 1) * dof..(j + 2) * dof],
-            );
-            let row = &mut ws.q[k * dof..(k + 1) * dof];
-            for i in 0..dof {
-                row[i] = h00 * q0[i] + h10 * hs * dq0[i] + h01 * q1[i] + h11 * hs * dq1[i];
-            }
         }
         let _ = wobj_in_base;
         let m = ws.t.len();
@@ -1985,6 +2130,99 @@ mod tests {
             planned > 20 && skipped > 0,
             "{planned} planned, {skipped} stretches skipped"
         );
+    }
+
+    /// [`NodeTargets::at_node`] (the products of each rotation class once) gives the bits of
+    /// [`NodeTargets::at`] (the search through the last rotations): the ISO cube's timing nodes
+    /// (a few bitwise variants of one orientation), then poses of more distinct rotations than
+    /// there are classes, interleaved with the cube's (nodes without a class), at two placements.
+    #[test]
+    fn node_targets_by_class_give_the_bits_of_the_search() {
+        let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let robot = ps_model::load_urdf(
+            &repo.join("robots/irb1600/irb1600_10_12.urdf"),
+            &ps_model::UrdfOptions::default(),
+        )
+        .unwrap();
+        let drives = ps_model::Drives::load(&repo.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
+        let (ik, limits) = (ArmIk::for_robot(&robot), JointLimits::new(&robot, Some(&drives)));
+        let tool = ps_model::Tool::bundled_default();
+        let path = GeometricPath::new(&crate::PathSpec::bundled_iso_cube()).unwrap();
+        let planner = MotionPlanner::new(&path, &ik, &limits, &tool.tcp_in_flange, MotionOptions::default()).unwrap();
+        let mut poses = planner.grid_tcp_in_wobj.clone();
+        let cube = poses.clone();
+        for (k, p) in cube.iter().enumerate().take(3 * NODE_ROTATION_CLASSES) {
+            poses.push(Pose::from_xyz_rpy(
+                [0.01 * k as f64, 0.02, 0.3],
+                [0.1, 0.002 * k as f64, -0.3],
+            ));
+            poses.push(*p);
+        }
+        let classes = rotation_classes(&poses);
+        assert_eq!(classes[..cube.len()], planner.grid_rotation_class[..]);
+        assert!(classes.contains(&NO_ROTATION_CLASS));
+        let bits = |p: &Pose| {
+            p.rotation
+                .iter()
+                .chain(p.translation.iter())
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        for wobj in [
+            crate::work_object_pose([0.7, -0.2, 0.4], 0.3),
+            crate::work_object_pose([0.5, 0.4, 0.1], -1.2),
+        ] {
+            let mut by_class = NodeTargets::new(&ik, &wobj, &planner.flange_in_tcp);
+            let mut searched = NodeTargets::new(&ik, &wobj, &planner.flange_in_tcp);
+            for (p, &class) in poses.iter().zip(&classes) {
+                assert_eq!(bits(&by_class.at_node(p, class)), bits(&searched.at(p)));
+            }
+        }
+    }
+
+    /// [`any_step_above`] is the loop over the axes it replaces (true when some axis steps
+    /// further than the limit): random rows of 1 to 8 axes with NaN and infinite values.
+    #[test]
+    fn any_step_above_is_the_loop_over_the_axes() {
+        let mut rng = SmallRng::seed_from_u64(0x6a09_e667_f3bc_c908);
+        let mut value = move || match rng.random_range(0..40) {
+            0 => f64::NAN,
+            1 => f64::INFINITY,
+            _ => rng.random::<f64>() * 2.0 - 1.0,
+        };
+        let mut above = 0;
+        for case in 0..20_000 {
+            let dof = 1 + case % 8;
+            let q: Vec<f64> = (0..dof).map(|_| value()).collect();
+            let seed: Vec<f64> = (0..dof).map(|_| 0.3 * value()).collect();
+            let max_step = 0.4 + value().abs();
+            let reference = (0..dof).any(|i| (q[i] - seed[i]).abs() > max_step);
+            assert_eq!(any_step_above(&q, &seed, max_step), reference, "case {case}");
+            above += reference as usize;
+        }
+        assert!(above > 1_000 && above < 19_000, "{above}");
+    }
+
+    /// [`hermite_row`] (six axes as arrays) gives the bits of the indexed loop it replaced, for
+    /// six axes and others.
+    #[test]
+    fn hermite_row_gives_the_bits_of_the_indexed_loop() {
+        let mut rng = SmallRng::seed_from_u64(0xbb67_ae85_84ca_a73b);
+        let mut value = move || rng.random::<f64>() * 4.0 - 2.0;
+        for case in 0..5_000 {
+            let dof = [6, 6, 1, 5, 7][case % 5];
+            let q: Vec<f64> = (0..2 * dof).map(|_| value()).collect();
+            let dq: Vec<f64> = (0..2 * dof).map(|_| value()).collect();
+            let basis = [value(), value(), value(), value()];
+            let hs = 0.004 * value();
+            let [h00, h10, h01, h11] = basis;
+            let mut row = vec![0.0; dof];
+            hermite_row(&mut row, &q, &dq, basis, hs);
+            for i in 0..dof {
+                let reference = h00 * q[i] + h10 * hs * dq[i] + h01 * q[dof + i] + h11 * hs * dq[dof + i];
+                assert_eq!(row[i].to_bits(), reference.to_bits(), "case {case}");
+            }
+        }
     }
 
     /// The loop of [`narrow`]s that [`joint_accel_bounds`] replaces, early exit and all.
