@@ -12,13 +12,24 @@ use ps_model::Pose;
 pub struct Obb {
     pub box_in_body: Pose,
     pub half_extents: Vector3<f64>,
+    /// `half_extents.norm()` (m), computed once: the sphere tests read it per pair.
+    bounding_radius_m: f64,
 }
 
 impl Obb {
-    /// Radius of the sphere around the box centre that holds the box.
+    /// The box at `box_in_body` with half sizes `half_extents` (m).
+    pub fn new(box_in_body: Pose, half_extents: Vector3<f64>) -> Obb {
+        Obb {
+            box_in_body,
+            half_extents,
+            bounding_radius_m: half_extents.norm(),
+        }
+    }
+
+    /// Radius (m) of the sphere around the box centre that holds the box.
     #[inline]
     pub fn bounding_radius(&self) -> f64 {
-        self.half_extents.norm()
+        self.bounding_radius_m
     }
 
     pub fn volume(&self) -> f64 {
@@ -94,10 +105,7 @@ pub fn fit(shapes: &[PlacedShape]) -> Option<Obb> {
                     .fold(f64::NEG_INFINITY, f64::max);
             }
             let centre_local = (lo + hi) * 0.5;
-            Obb {
-                box_in_body: Pose::new(r, r * centre_local),
-                half_extents: (hi - lo) * 0.5,
-            }
+            Obb::new(Pose::new(r, r * centre_local), (hi - lo) * 0.5)
         })
         .min_by(|a, b| a.volume().total_cmp(&b.volume()))
 }

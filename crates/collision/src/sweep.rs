@@ -124,14 +124,7 @@ impl CollisionModel {
         s.travel.resize(samples * dof, 0.0);
         // Sample-major: a margin between two samples reads two rows of `dof` values (two cache
         // lines, not a line per joint); each row is the one before plus the steps.
-        let rows = q_samples.chunks_exact(dof);
-        for (k, (q, before)) in rows.clone().skip(1).zip(rows).enumerate() {
-            let (done, rest) = s.travel.split_at_mut((k + 1) * dof);
-            let travel_before = &done[k * dof..];
-            for (((t, t_before), a), b) in rest[..dof].iter_mut().zip(travel_before).zip(q).zip(before) {
-                *t = t_before + (a - b).abs();
-            }
-        }
+        travel_rows(q_samples, dof, &mut s.travel);
         Ok(())
     }
 
@@ -400,6 +393,29 @@ impl SweepData {
 /// The row length [`SweepData::travel_margin`] specialises for.
 const SIX_JOINTS: usize = 6;
 
+/// Fills `travel` (rows of `dof` values, row 0 already zero, as many rows as `q_samples`) with
+/// each joint's travel from sample 0: row k is row k - 1 plus `|q_k - q_(k-1)|`, joint by joint
+/// (the sums in the same order, so the same bits as adding row by row).
+#[inline]
+fn travel_rows(q_samples: &[f64], dof: usize, travel: &mut [f64]) {
+    if dof == SIX_JOINTS {
+        // Six joints: the running sums stay in registers, one row stored per sample.
+        let (q_rows, _) = q_samples.as_chunks::<SIX_JOINTS>();
+        let (t_rows, _) = travel.as_chunks_mut::<SIX_JOINTS>();
+        let mut sum = [0.0; SIX_JOINTS];
+        for (t_row, q_pair) in t_rows.iter_mut().skip(1).zip(q_rows.windows(2)) {
+            for ((t, a), b) in sum.iter_mut().zip(&q_pair[1]).zip(&q_pair[0]) {
+                *t += (a - b).abs();
+            }
+            *t_row = sum;
+        }
+        return;
+    }
+    for i in dof..travel.len().min(q_samples.len()) {
+        travel[i] = travel[i - dof] + (q_samples[i] - q_samples[i - dof]).abs();
+    }
+}
+
 /// `Σ_j lever_j · (to_j - from_j)`, in joint order.
 #[inline(always)]
 fn lever_sum(lever: &[f64], from: &[f64], to: &[f64]) -> f64 {
@@ -546,10 +562,8 @@ mod tests {
         let mut rng = SmallRng::seed_from_u64(21);
         let mut edges = 0;
         for _ in 0..100_000 {
-            let obb = |rng: &mut SmallRng| Obb {
-                box_in_body: Pose::IDENTITY,
-                half_extents: Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)),
-            };
+            let obb =
+                |rng: &mut SmallRng| Obb::new(Pose::IDENTITY, Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)));
             let (a, b) = (obb(&mut rng), obb(&mut rng));
             let a_world = Pose::new(
                 random_rotation(&mut rng),
@@ -567,6 +581,41 @@ mod tests {
         }
         // The edge axes decided some cases.
         assert!(edges > 100, "{edges}");
+    }
+
+    /// `travel_rows` (six joints: running sums in registers; other joint counts: one flat loop)
+    /// gives the bits of adding each row's steps to the row before, on random joint paths with
+    /// repeated samples, signed zeros and jumps.
+    #[test]
+    fn travel_rows_are_the_row_by_row_sums_to_the_bit() {
+        let mut rng = SmallRng::seed_from_u64(23);
+        for _ in 0..500 {
+            let dof = [SIX_JOINTS, 1, 3, 7][rng.random_range(0..4)];
+            let samples = rng.random_range(0..200);
+            let mut q = vec![0.0; samples * dof];
+            for k in 0..samples {
+                for j in 0..dof {
+                    q[k * dof + j] = match rng.random_range(0..6) {
+                        0 if k > 0 => q[(k - 1) * dof + j],
+                        1 => [0.0, -0.0][rng.random_range(0..2)],
+                        2 => rng.random_range(-10.0..10.0),
+                        _ => (k as f64) * 1e-3 + rng.random_range(-1e-4..1e-4),
+                    };
+                }
+            }
+            let mut want = vec![0.0; samples * dof];
+            for k in 1..samples {
+                for j in 0..dof {
+                    want[k * dof + j] = want[(k - 1) * dof + j] + (q[k * dof + j] - q[(k - 1) * dof + j]).abs();
+                }
+            }
+            let mut got = vec![0.0; samples * dof];
+            travel_rows(&q, dof, &mut got);
+            assert_eq!(
+                got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 
     /// `clear_end` with six joints (rows looked up once) finds what the general margin's search

@@ -124,6 +124,10 @@ pub struct OpwSolver {
     pub tip_in_opw_flange: Pose,
     pub lower: [f64; 6],
     pub upper: [f64; 6],
+    /// `lower - LIMIT_TOL` and `upper + LIMIT_TOL` (rad or m): the limit tests' bounds, computed
+    /// once instead of per solution.
+    lower_with_tol: [f64; 6],
+    upper_with_tol: [f64; 6],
     base_in_opw_base: Pose,
     opw_flange_in_tip: Pose,
     /// atan2(a2, c3) and sqrt(a2² + c3²)
@@ -275,6 +279,8 @@ impl OpwSolver {
             tip_in_opw_flange: Pose::IDENTITY,
             lower,
             upper,
+            lower_with_tol: lower.map(|l| l - LIMIT_TOL),
+            upper_with_tol: upper.map(|u| u + LIMIT_TOL),
             base_in_opw_base: opw_base_in_base.inverse(),
             opw_flange_in_tip: Pose::IDENTITY,
             phi3: a2.atan2(c3),
@@ -468,6 +474,30 @@ impl OpwSolver {
     /// Lanes off the common geometry (out of reach, any singularity, non-finite values) and
     /// arms with a shoulder offset `b != 0` are left to the scalar path by `finish_lane`.
     pub fn prepare_lanes(&self, lanes: &mut OpwLanes, config: Config) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, just checked.
+            unsafe { self.prepare_lanes_avx(lanes, config) };
+            return;
+        }
+        self.prepare_lanes_body(lanes, config);
+    }
+
+    /// [`Self::prepare_lanes`] compiled for AVX: the lanes' packed arithmetic in 256-bit
+    /// registers where the compiler joins `wide`'s SSE2 halves. AVX's packed arithmetic rounds as
+    /// SSE2's does (IEEE 754), and without the `fma` feature nothing is fused: the same bits.
+    ///
+    /// # Safety
+    /// The CPU must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn prepare_lanes_avx(&self, lanes: &mut OpwLanes, config: Config) {
+        self.prepare_lanes_body(lanes, config)
+    }
+
+    /// The body of [`Self::prepare_lanes`] (inlined into each build of it).
+    #[inline(always)]
+    fn prepare_lanes_body(&self, lanes: &mut OpwLanes, config: Config) {
         lanes.config = config;
         lanes.ready = [false; OPW_LANES];
         let p = &self.params;
@@ -838,7 +868,7 @@ impl OpwSolver {
             // `nearest_turn` within half a turn: q + 2π (±0), the same bits.
             let v = raw + TWO_PI * 0.0f64.copysign(d);
             let (lower, upper) = (self.lower[i], self.upper[i]);
-            common &= (d.abs() < NO_TURN_BELOW_RAD) & (v >= lower - LIMIT_TOL) & (v <= upper + LIMIT_TOL);
+            common &= (d.abs() < NO_TURN_BELOW_RAD) & (v >= self.lower_with_tol[i]) & (v <= self.upper_with_tol[i]);
             // `clamp`'s result where the limits hold (v not NaN then), written as selects.
             q[i] = if v < lower {
                 lower
@@ -857,7 +887,7 @@ impl OpwSolver {
         let mut q = [0.0; 6];
         for i in 0..6 {
             let v = nearest_turn(self.sign[i] * (t[i] - self.offset[i]), seed[i]);
-            if v < self.lower[i] - LIMIT_TOL || v > self.upper[i] + LIMIT_TOL {
+            if v < self.lower_with_tol[i] || v > self.upper_with_tol[i] {
                 return Err(IkFailure::JointLimit { axis: i, value: v });
             }
             q[i] = v.clamp(self.lower[i], self.upper[i]);
