@@ -344,7 +344,13 @@ impl CollisionModel {
     #[inline]
     fn boxes_overlap_by(&self, data: &mut CollisionData, i: usize, j: usize, m: f64) -> bool {
         let (a, b) = (&self.bodies[i].obb, &self.bodies[j].obb);
-        if obb::spheres_apart(a, &data.obb_world[i].translation, b, &data.obb_world[j].translation, m) {
+        let (a_world, b_world) = (&data.obb_world[i], &data.obb_world[j]);
+        if obb::spheres_apart(a, &a_world.translation, b, &b_world.translation, m) {
+            return false;
+        }
+        // Most boxes that get this far are still clearly apart: the same verdict as the SAT
+        // below, without converting the poses to parry's form.
+        if obb::surely_apart(a, a_world, b, b_world, m) {
             return false;
         }
         let (pa, pb) = (self.parry_box(data, i), self.parry_box(data, j));

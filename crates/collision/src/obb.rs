@@ -1,6 +1,7 @@
 //! Oriented bounding boxes: fitted exactly around a body's convex shapes (support functions), and
 //! tested for overlap with the separating-axis test of parry's cuboid-cuboid query.
 
+use crate::model::MARGIN_SLACK_M;
 use crate::shape::{support_extent, to_parry, PlacedShape};
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use parry3d_f64::math::{Pose as PPose, Vector as PVec};
@@ -118,6 +119,21 @@ pub fn spheres_apart(a: &Obb, a_centre: &Vector3<f64>, b: &Obb, b_centre: &Vecto
     (a_centre - b_centre).norm_squared() > r * r
 }
 
+/// Above `√3` (the largest 1-norm of a unit vector in 3-D): inflating a box by `m` on every
+/// side lengthens its extent along any unit axis by at most this times `m`.
+const INFLATION_PER_MARGIN: f64 = 1.732_050_807_568_877_4;
+
+/// True when the two boxes (box frames `a_world`, `b_world` in the world), each inflated by
+/// `margin`, are apart by more than rounding along one of the separating-axis test's axes
+/// ([`crate::sweep::box_distance_bound`] beyond both inflations, `INFLATION_PER_MARGIN * margin`
+/// each, plus [`MARGIN_SLACK_M`]): [`sat_overlap`] then finds them apart too (its axes include
+/// that one, and its rounding is far below the slack), for a fraction of its cost.
+#[inline]
+pub fn surely_apart(a: &Obb, a_world: &Pose, b: &Obb, b_world: &Pose, margin: f64) -> bool {
+    let needed = 2.0 * INFLATION_PER_MARGIN * margin + MARGIN_SLACK_M;
+    crate::sweep::box_distance_bound(a, a_world, b, b_world, needed, needed) > needed
+}
+
 /// True when the two boxes (box frames `a_pose`, `b_pose` in the world, parry form), each
 /// inflated by `margin`, overlap: the separating-axis test on 15 axes.
 #[inline]
@@ -131,6 +147,43 @@ pub fn sat_overlap(a: &Obb, a_pose: &PPose, b: &Obb, b_pose: &PPose, margin: f64
 pub fn overlap(a: &Obb, a_world: &Pose, b: &Obb, b_world: &Pose, margin: f64) -> bool {
     !spheres_apart(a, &a_world.translation, b, &b_world.translation, margin)
         && sat_overlap(a, &to_parry(a_world), b, &to_parry(b_world), margin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{rngs::SmallRng, Rng, SeedableRng};
+
+    /// Where [`surely_apart`] holds, [`sat_overlap`] finds the inflated boxes apart: random
+    /// boxes and margins, axis-aligned, turned about one axis or any, apart, near (within a few
+    /// margins: where the inflation along a tilted axis matters) and overlapping.
+    #[test]
+    fn surely_apart_implies_sat_apart() {
+        let mut rng = SmallRng::seed_from_u64(31);
+        let (mut skipped, mut near_misses) = (0, 0);
+        for _ in 0..200_000 {
+            let obb =
+                |rng: &mut SmallRng| Obb::new(Pose::IDENTITY, Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)));
+            let rotation = |rng: &mut SmallRng| match rng.random_range(0..3) {
+                0 => Matrix3::identity(),
+                1 => ps_model::math::axis_angle_matrix(&Vector3::z(), rng.random_range(-3.2..3.2)),
+                _ => ps_model::math::rpy_to_matrix(std::array::from_fn(|_| rng.random_range(-3.2..3.2))),
+            };
+            let (a, b) = (obb(&mut rng), obb(&mut rng));
+            let a_world = Pose::new(rotation(&mut rng), Vector3::from_fn(|_, _| rng.random_range(-0.6..0.6)));
+            let b_world = Pose::new(rotation(&mut rng), Vector3::from_fn(|_, _| rng.random_range(-0.6..0.6)));
+            let margin = rng.random_range(0.0..0.05);
+            let sat = sat_overlap(&a, &to_parry(&a_world), &b, &to_parry(&b_world), margin);
+            if surely_apart(&a, &a_world, &b, &b_world, margin) {
+                assert!(!sat, "{a:?} {a_world:?} {b:?} {b_world:?} {margin}");
+                skipped += 1;
+            } else if !sat {
+                near_misses += 1;
+            }
+        }
+        // Both outcomes of the pre-test were exercised.
+        assert!(skipped > 10_000 && near_misses > 1_000, "{skipped} {near_misses}");
+    }
 }
 
 /// The box frame in the world, in parry's form, for [`overlap`].

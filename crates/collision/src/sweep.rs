@@ -120,11 +120,10 @@ impl CollisionModel {
         }
         s.clear_until.clear();
         s.clear_until.resize(s.items.len(), 0);
-        s.travel.clear();
-        s.travel.resize(samples * dof, 0.0);
         // Sample-major: a margin between two samples reads two rows of `dof` values (two cache
         // lines, not a line per joint); each row is the one before plus the steps.
         travel_rows(q_samples, dof, &mut s.travel);
+        debug_assert_eq!(s.travel.len(), samples * dof);
         Ok(())
     }
 
@@ -393,26 +392,34 @@ impl SweepData {
 /// The row length [`SweepData::travel_margin`] specialises for.
 const SIX_JOINTS: usize = 6;
 
-/// Fills `travel` (rows of `dof` values, row 0 already zero, as many rows as `q_samples`) with
-/// each joint's travel from sample 0: row k is row k - 1 plus `|q_k - q_(k-1)|`, joint by joint
-/// (the sums in the same order, so the same bits as adding row by row).
+/// Sets `travel` to one row of `dof` values per row of `q_samples`: each joint's travel from
+/// sample 0, row 0 zero and row k row k - 1 plus `|q_k - q_(k-1)|` joint by joint. Written row
+/// by row (no zero fill first: a fill of the whole table cost as much as the sums).
 #[inline]
-fn travel_rows(q_samples: &[f64], dof: usize, travel: &mut [f64]) {
+fn travel_rows(q_samples: &[f64], dof: usize, travel: &mut Vec<f64>) {
+    travel.clear();
+    let rows = q_samples.len() / dof.max(1);
+    travel.reserve(rows * dof);
+    if rows == 0 {
+        return;
+    }
     if dof == SIX_JOINTS {
         // Six joints: the running sums stay in registers, one row stored per sample.
         let (q_rows, _) = q_samples.as_chunks::<SIX_JOINTS>();
-        let (t_rows, _) = travel.as_chunks_mut::<SIX_JOINTS>();
         let mut sum = [0.0; SIX_JOINTS];
-        for (t_row, q_pair) in t_rows.iter_mut().skip(1).zip(q_rows.windows(2)) {
+        travel.extend_from_slice(&sum);
+        for q_pair in q_rows.windows(2) {
             for ((t, a), b) in sum.iter_mut().zip(&q_pair[1]).zip(&q_pair[0]) {
                 *t += (a - b).abs();
             }
-            *t_row = sum;
+            travel.extend_from_slice(&sum);
         }
         return;
     }
-    for i in dof..travel.len().min(q_samples.len()) {
-        travel[i] = travel[i - dof] + (q_samples[i] - q_samples[i - dof]).abs();
+    travel.resize(dof, 0.0);
+    for i in dof..rows * dof {
+        let t = travel[i - dof] + (q_samples[i] - q_samples[i - dof]).abs();
+        travel.push(t);
     }
 }
 
@@ -609,7 +616,8 @@ mod tests {
                     want[k * dof + j] = want[(k - 1) * dof + j] + (q[k * dof + j] - q[(k - 1) * dof + j]).abs();
                 }
             }
-            let mut got = vec![0.0; samples * dof];
+            // Left over from a longer path: replaced, not added to.
+            let mut got = vec![1.0; 7];
             travel_rows(&q, dof, &mut got);
             assert_eq!(
                 got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
