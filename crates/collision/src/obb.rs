@@ -125,13 +125,17 @@ const INFLATION_PER_MARGIN: f64 = 1.732_050_807_568_877_4;
 
 /// True when the two boxes (box frames `a_world`, `b_world` in the world), each inflated by
 /// `margin`, are apart by more than rounding along one of the separating-axis test's axes
-/// ([`crate::sweep::box_distance_bound`] beyond both inflations, `INFLATION_PER_MARGIN * margin`
-/// each, plus [`MARGIN_SLACK_M`]): [`sat_overlap`] then finds them apart too (its axes include
-/// that one, and its rounding is far below the slack), for a fraction of its cost.
+/// ([`crate::sweep::box_distance_bound`]'s face or cross-edge gaps beyond both inflations,
+/// `INFLATION_PER_MARGIN * margin` each, plus [`MARGIN_SLACK_M`]): [`sat_overlap`] then finds
+/// them apart too (its axes include that one, and its rounding is far below the slack), for a
+/// fraction of its cost.
 #[inline]
 pub fn surely_apart(a: &Obb, a_world: &Pose, b: &Obb, b_world: &Pose, margin: f64) -> bool {
     let needed = 2.0 * INFLATION_PER_MARGIN * margin + MARGIN_SLACK_M;
-    crate::sweep::box_distance_bound(a, a_world, b, b_world, needed, needed) > needed
+    // No early answer from the bounding spheres; where `spheres_apart` did not separate the
+    // boxes (the caller's case), the spheres' gap is within 2 margin < `needed`, so a result
+    // above `needed` is a gap along one of the SAT's own axes.
+    crate::sweep::box_distance_bound(a, a_world, b, b_world, f64::INFINITY, needed) > needed
 }
 
 /// True when the two boxes (box frames `a_pose`, `b_pose` in the world, parry form), each
@@ -147,6 +151,12 @@ pub fn sat_overlap(a: &Obb, a_pose: &PPose, b: &Obb, b_pose: &PPose, margin: f64
 pub fn overlap(a: &Obb, a_world: &Pose, b: &Obb, b_world: &Pose, margin: f64) -> bool {
     !spheres_apart(a, &a_world.translation, b, &b_world.translation, margin)
         && sat_overlap(a, &to_parry(a_world), b, &to_parry(b_world), margin)
+}
+
+/// The box frame in the world, in parry's form, for [`overlap`].
+#[inline]
+pub fn posed(obb: &Obb, body_in_world: &Pose) -> PPose {
+    to_parry(&body_in_world.compose(&obb.box_in_body))
 }
 
 #[cfg(test)]
@@ -184,10 +194,4 @@ mod tests {
         // Both outcomes of the pre-test were exercised.
         assert!(skipped > 10_000 && near_misses > 1_000, "{skipped} {near_misses}");
     }
-}
-
-/// The box frame in the world, in parry's form, for [`overlap`].
-#[inline]
-pub fn posed(obb: &Obb, body_in_world: &Pose) -> PPose {
-    to_parry(&body_in_world.compose(&obb.box_in_body))
 }
