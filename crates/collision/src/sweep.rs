@@ -120,18 +120,10 @@ impl CollisionModel {
         }
         s.clear_until.clear();
         s.clear_until.resize(s.items.len(), 0);
-        s.travel.clear();
-        s.travel.resize(samples * dof, 0.0);
         // Sample-major: a margin between two samples reads two rows of `dof` values (two cache
         // lines, not a line per joint); each row is the one before plus the steps.
-        let rows = q_samples.chunks_exact(dof);
-        for (k, (q, before)) in rows.clone().skip(1).zip(rows).enumerate() {
-            let (done, rest) = s.travel.split_at_mut((k + 1) * dof);
-            let travel_before = &done[k * dof..];
-            for (((t, t_before), a), b) in rest[..dof].iter_mut().zip(travel_before).zip(q).zip(before) {
-                *t = t_before + (a - b).abs();
-            }
-        }
+        travel_rows(q_samples, dof, &mut s.travel);
+        debug_assert_eq!(s.travel.len(), samples * dof);
         Ok(())
     }
 
@@ -400,6 +392,37 @@ impl SweepData {
 /// The row length [`SweepData::travel_margin`] specialises for.
 const SIX_JOINTS: usize = 6;
 
+/// Sets `travel` to one row of `dof` values per row of `q_samples`: each joint's travel from
+/// sample 0, row 0 zero and row k row k - 1 plus `|q_k - q_(k-1)|` joint by joint. Written row
+/// by row (no zero fill first: a fill of the whole table cost as much as the sums).
+#[inline]
+fn travel_rows(q_samples: &[f64], dof: usize, travel: &mut Vec<f64>) {
+    travel.clear();
+    let rows = q_samples.len() / dof.max(1);
+    travel.reserve(rows * dof);
+    if rows == 0 {
+        return;
+    }
+    if dof == SIX_JOINTS {
+        // Six joints: the running sums stay in registers, one row stored per sample.
+        let (q_rows, _) = q_samples.as_chunks::<SIX_JOINTS>();
+        let mut sum = [0.0; SIX_JOINTS];
+        travel.extend_from_slice(&sum);
+        for q_pair in q_rows.windows(2) {
+            for ((t, a), b) in sum.iter_mut().zip(&q_pair[1]).zip(&q_pair[0]) {
+                *t += (a - b).abs();
+            }
+            travel.extend_from_slice(&sum);
+        }
+        return;
+    }
+    travel.resize(dof, 0.0);
+    for i in dof..rows * dof {
+        let t = travel[i - dof] + (q_samples[i] - q_samples[i - dof]).abs();
+        travel.push(t);
+    }
+}
+
 /// `Σ_j lever_j · (to_j - from_j)`, in joint order.
 #[inline(always)]
 fn lever_sum(lever: &[f64], from: &[f64], to: &[f64]) -> f64 {
@@ -546,10 +569,8 @@ mod tests {
         let mut rng = SmallRng::seed_from_u64(21);
         let mut edges = 0;
         for _ in 0..100_000 {
-            let obb = |rng: &mut SmallRng| Obb {
-                box_in_body: Pose::IDENTITY,
-                half_extents: Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)),
-            };
+            let obb =
+                |rng: &mut SmallRng| Obb::new(Pose::IDENTITY, Vector3::from_fn(|_, _| rng.random_range(0.01..0.4)));
             let (a, b) = (obb(&mut rng), obb(&mut rng));
             let a_world = Pose::new(
                 random_rotation(&mut rng),
@@ -567,6 +588,42 @@ mod tests {
         }
         // The edge axes decided some cases.
         assert!(edges > 100, "{edges}");
+    }
+
+    /// `travel_rows` (six joints: running sums in registers; other joint counts: one flat loop)
+    /// gives the bits of adding each row's steps to the row before, on random joint paths with
+    /// repeated samples, signed zeros and jumps.
+    #[test]
+    fn travel_rows_are_the_row_by_row_sums_to_the_bit() {
+        let mut rng = SmallRng::seed_from_u64(23);
+        for _ in 0..500 {
+            let dof = [SIX_JOINTS, 1, 3, 7][rng.random_range(0..4)];
+            let samples = rng.random_range(0..200);
+            let mut q = vec![0.0; samples * dof];
+            for k in 0..samples {
+                for j in 0..dof {
+                    q[k * dof + j] = match rng.random_range(0..6) {
+                        0 if k > 0 => q[(k - 1) * dof + j],
+                        1 => [0.0, -0.0][rng.random_range(0..2)],
+                        2 => rng.random_range(-10.0..10.0),
+                        _ => (k as f64) * 1e-3 + rng.random_range(-1e-4..1e-4),
+                    };
+                }
+            }
+            let mut want = vec![0.0; samples * dof];
+            for k in 1..samples {
+                for j in 0..dof {
+                    want[k * dof + j] = want[(k - 1) * dof + j] + (q[k * dof + j] - q[(k - 1) * dof + j]).abs();
+                }
+            }
+            // Left over from a longer path: replaced, not added to.
+            let mut got = vec![1.0; 7];
+            travel_rows(&q, dof, &mut got);
+            assert_eq!(
+                got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 
     /// `clear_end` with six joints (rows looked up once) finds what the general margin's search
