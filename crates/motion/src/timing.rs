@@ -2083,11 +2083,8 @@ mod tests {
     use super::*;
     use rand::{rngs::SmallRng, Rng, SeedableRng};
 
-    /// Skipping the stretches a jerk round left unchanged gives the bits of running every round
-    /// on every stretch: the ISO cube on the bundled robot at placements across its reach and
-    /// three speeds, every node's `ṡ²` and time and every sample; some rounds skip stretches.
-    #[test]
-    fn settled_stretches_skipped_give_the_bits_of_every_round() {
+    /// The bundled IRB 1600's IK, joint limits (with its drive data) and tool.
+    fn bundled_arm() -> (ArmIk, JointLimits, ps_model::Tool) {
         let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let robot = ps_model::load_urdf(
             &repo.join("robots/irb1600/irb1600_10_12.urdf"),
@@ -2095,8 +2092,19 @@ mod tests {
         )
         .unwrap();
         let drives = ps_model::Drives::load(&repo.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
-        let (ik, limits) = (ArmIk::for_robot(&robot), JointLimits::new(&robot, Some(&drives)));
-        let tool = ps_model::Tool::bundled_default();
+        (
+            ArmIk::for_robot(&robot),
+            JointLimits::new(&robot, Some(&drives)),
+            ps_model::Tool::bundled_default(),
+        )
+    }
+
+    /// Skipping the stretches a jerk round left unchanged gives the bits of running every round
+    /// on every stretch: the ISO cube on the bundled robot at placements across its reach and
+    /// three speeds, every node's `ṡ²` and time and every sample; some rounds skip stretches.
+    #[test]
+    fn settled_stretches_skipped_give_the_bits_of_every_round() {
+        let (ik, limits, tool) = bundled_arm();
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         let (mut planned, mut skipped) = (0, 0);
         for speed in [crate::Speed::Tcp(1.0), crate::Speed::Tcp(0.5), crate::Speed::Max] {
@@ -2138,15 +2146,7 @@ mod tests {
     /// there are classes, interleaved with the cube's (nodes without a class), at two placements.
     #[test]
     fn node_targets_by_class_give_the_bits_of_the_search() {
-        let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-        let robot = ps_model::load_urdf(
-            &repo.join("robots/irb1600/irb1600_10_12.urdf"),
-            &ps_model::UrdfOptions::default(),
-        )
-        .unwrap();
-        let drives = ps_model::Drives::load(&repo.join("robots/irb1600/irb1600_10_12.drives.toml"), &robot).unwrap();
-        let (ik, limits) = (ArmIk::for_robot(&robot), JointLimits::new(&robot, Some(&drives)));
-        let tool = ps_model::Tool::bundled_default();
+        let (ik, limits, tool) = bundled_arm();
         let path = GeometricPath::new(&crate::PathSpec::bundled_iso_cube()).unwrap();
         let planner = MotionPlanner::new(&path, &ik, &limits, &tool.tcp_in_flange, MotionOptions::default()).unwrap();
         let mut poses = planner.grid_tcp_in_wobj.clone();
