@@ -10,7 +10,9 @@
 //!
 //! Joints about a principal axis of an unrotated frame (all of the bundled robots') run on the
 //! lanes; other joints ([`crate::rnea`]'s general form) run the scalar code once per lane at their
-//! step, so any chain gives the scalar results.
+//! step, so any chain gives the scalar results. A six-joint chain about z, y, y, x, y, x (the
+//! bundled robots) runs an unrolled copy of the same passes ([`lanes_zyyxyx`]; measured, callgrind,
+//! the 100 mm scan: the kernel 229 -> 191 M instructions).
 
 use crate::rnea::{check_lengths, forward_general, BodyDyn, DynamicsModel, JointFrame, Motion};
 use crate::DynamicsError;
@@ -545,8 +547,190 @@ fn lanes_portable(
 /// cosines from [`sin_cos_lanes`] (`VECTOR_SIN_COS`, the scan's path) or from libm lane by lane
 /// (then every lane is [`crate::rnea`]'s result bit for bit: the tests check the rest of the
 /// passes that way).
+/// A six-joint chain whose joints are all about principal axes in the order of
+/// [`ZYYXYX_AXES`] (the bundled robots') runs [`lanes_zyyxyx`], the rest [`lanes_general`]; both
+/// give the same bits.
 #[inline(always)]
 fn lanes<const VECTOR_SIN_COS: bool>(
+    model: &DynamicsModel,
+    data: &mut LaneData,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) {
+    if principal_axes_code(model) == Some(ZYYXYX_AXES) {
+        lanes_zyyxyx::<VECTOR_SIN_COS>(model, q, qd, qdd, tau)
+    } else {
+        lanes_general::<VECTOR_SIN_COS>(model, data, q, qd, qdd, tau)
+    }
+}
+
+/// Joints of the chains [`lanes_zyyxyx`] is unrolled for.
+const SIX: usize = 6;
+
+/// Principal axis index (0 x, 1 y, 2 z) of joint `k` (1-based) in an axes code of
+/// [`principal_axes_code`].
+const fn axis_of(code: u32, k: usize) -> usize {
+    ((code >> (2 * (k - 1))) & 3) as usize
+}
+
+/// Axes code of [`principal_axes_code`] for joints about z, y, y, x, y, x (the bundled IRB 1600
+/// and IRB 2400).
+const ZYYXYX_AXES: u32 = 2 | (1 << 2) | (1 << 4) | (1 << 8);
+
+/// The axes of a [`SIX`]-joint chain of principal-axis joints, two bits per joint (joint k at bits
+/// `2(k-1)`, 0 x, 1 y, 2 z); `None` for another joint count or any general joint. Read from
+/// `model.frames` at every call (a few compares beside the kernel's thousands of instructions),
+/// so a model whose frames were changed after construction still takes the right kernel.
+#[inline(always)]
+fn principal_axes_code(model: &DynamicsModel) -> Option<u32> {
+    if model.frames.len() != SIX {
+        return None;
+    }
+    let mut code = 0;
+    for (i, frame) in model.frames.iter().enumerate() {
+        let axis = match frame {
+            JointFrame::RevoluteX => 0,
+            JointFrame::RevoluteY => 1,
+            JointFrame::RevoluteZ => 2,
+            JointFrame::General => return None,
+        };
+        code |= axis << (2 * i);
+    }
+    Some(code)
+}
+
+/// [`forward_principal`] for axis `axis` (a constant once inlined into [`lanes_zyyxyx`]).
+#[inline(always)]
+fn forward_on_axis(
+    axis: usize,
+    sc: (Lane, Lane),
+    p: &Vector3<f64>,
+    parent: &LaneMotion,
+    qd: Lane,
+    qdd: Lane,
+) -> LaneMotion {
+    match axis {
+        0 => forward_principal::<0>(sc, p, parent, qd, qdd),
+        1 => forward_principal::<1>(sc, p, parent, qd, qdd),
+        _ => forward_principal::<2>(sc, p, parent, qd, qdd),
+    }
+}
+
+/// [`rotate`] about axis `axis` (a constant once inlined into [`lanes_zyyxyx`]).
+#[inline(always)]
+fn rotate_on_axis(axis: usize, (s, c): (Lane, Lane), v: &V3) -> V3 {
+    match axis {
+        0 => rotate::<0>(s, c, v),
+        1 => rotate::<1>(s, c, v),
+        _ => rotate::<2>(s, c, v),
+    }
+}
+
+/// Force and moment on body `k` (1-based) at its origin in its frame, from its motion
+/// (`w`, `dw`, `a`) alone: [`lanes_general`]'s backward step before the child's wrench is added.
+#[inline(always)]
+fn body_wrench(b: &BodyDyn, (w, dw, a): &LaneMotion) -> (V3, V3) {
+    let a_com = add3(&add3(a, &cross_const(dw, &b.com)), &cross(w, &cross_const(w, &b.com)));
+    let f = [a_com[0] * b.mass, a_com[1] * b.mass, a_com[2] * b.mass];
+    let nn = add3(
+        &add3(&inertia_times(b, dw), &cross(w, &inertia_times(b, w))),
+        &const_cross(&b.com, &f),
+    );
+    (f, nn)
+}
+
+/// [`lanes_general`] for a [`SIX`]-joint chain of principal-axis joints about the axes of
+/// [`ZYYXYX_AXES`]: the same operations in the same order (so the same bits), with the joint
+/// count and every joint's axis constants, so the passes unroll, the per-joint frame `match`
+/// and the bounds checks vanish, and the sines, cosines and motions stay in local arrays instead
+/// of [`LaneData`]. The slices must be [`SIX`] long (checked by [`rnea_lanes`]).
+#[inline(always)]
+fn lanes_zyyxyx<const VECTOR_SIN_COS: bool>(
+    model: &DynamicsModel,
+    q: &[LaneValues],
+    qd: &[LaneValues],
+    qdd: &[LaneValues],
+    tau: &mut [LaneValues],
+) {
+    const AXES: u32 = ZYYXYX_AXES;
+    let (q, qd, qdd): (&[LaneValues; SIX], &[LaneValues; SIX], &[LaneValues; SIX]) = (
+        q.try_into().expect("six joints"),
+        qd.try_into().expect("six joints"),
+        qdd.try_into().expect("six joints"),
+    );
+    let tau: &mut [LaneValues; SIX] = tau.try_into().expect("six joints");
+    let joints: &[_; SIX] = model.chain.joints[..SIX].try_into().expect("six joints");
+    let bodies: &[BodyDyn; SIX] = model.bodies[..SIX].try_into().expect("six bodies");
+    let g = -model.gravity_in_base;
+    let mut sin_cos = [(Lane::default(), Lane::default()); SIX];
+    let mut motion: [LaneMotion; SIX] = [([Lane::default(); 3], [Lane::default(); 3], [Lane::default(); 3]); SIX];
+    let mut parent: LaneMotion = (
+        [Lane::splat(0.0); 3],
+        [Lane::splat(0.0); 3],
+        [Lane::splat(g.x), Lane::splat(g.y), Lane::splat(g.z)],
+    );
+    // Written out joint by joint rather than looped: LLVM does not always unroll a loop body
+    // this large, and the axes are constants only once it is.
+    macro_rules! forward {
+        ($k:literal) => {
+            let sc = if VECTOR_SIN_COS {
+                sin_cos_lanes(&q[$k - 1])
+            } else {
+                sin_cos_libm(&q[$k - 1])
+            };
+            sin_cos[$k - 1] = sc;
+            let p = &joints[$k - 1].origin.translation;
+            parent = forward_on_axis(
+                axis_of(AXES, $k),
+                sc,
+                p,
+                &parent,
+                Lane(qd[$k - 1]),
+                Lane(qdd[$k - 1]),
+            );
+            motion[$k - 1] = parent;
+        };
+    }
+    forward!(1);
+    forward!(2);
+    forward!(3);
+    forward!(4);
+    forward!(5);
+    forward!(6);
+    // Backward pass, as in `lanes_general`.
+    let (mut f_child, mut n_child) = body_wrench(&bodies[SIX - 1], &motion[SIX - 1]);
+    tau[SIX - 1] = n_child[axis_of(AXES, SIX)].0;
+    macro_rules! backward {
+        ($k:literal) => {
+            let (mut f, mut nn) = body_wrench(&bodies[$k - 1], &motion[$k - 1]);
+            let (axis_c, sc_c) = (axis_of(AXES, $k + 1), sin_cos[$k]);
+            let f_c = rotate_on_axis(axis_c, sc_c, &f_child);
+            f = add3(&f, &f_c);
+            nn = add3(
+                &nn,
+                &add3(
+                    &rotate_on_axis(axis_c, sc_c, &n_child),
+                    &const_cross(&joints[$k].origin.translation, &f_c),
+                ),
+            );
+            tau[$k - 1] = nn[axis_of(AXES, $k)].0;
+            f_child = f;
+            n_child = nn;
+        };
+    }
+    backward!(5);
+    backward!(4);
+    backward!(3);
+    backward!(2);
+    backward!(1);
+    let _ = (f_child, n_child);
+}
+
+/// [`lanes`] for any chain: joint by joint, each joint's frame looked up at its step.
+#[inline(always)]
+fn lanes_general<const VECTOR_SIN_COS: bool>(
     model: &DynamicsModel,
     data: &mut LaneData,
     q: &[LaneValues],
@@ -847,6 +1031,85 @@ mod tests {
             b.diagonal = false;
         });
         assert_lanes_match_rnea(&full_inertia);
+    }
+
+    /// Random lane states of `n` joints (q, qd, qdd one after another): values in ±3, about a
+    /// third of them +0 or -0 (signed zeros reach the torques' signs), some rounds at rest.
+    fn random_states(rng: &mut SmallRng, n: usize, round: usize) -> Vec<LaneValues> {
+        let mut state = vec![[0.0; LANES]; 3 * n];
+        for (i, v) in state.iter_mut().enumerate() {
+            for x in v.iter_mut() {
+                *x = match rng.random_range(0..6) {
+                    _ if round.is_multiple_of(4) && i >= n => 0.0,
+                    0 => 0.0,
+                    1 => -0.0,
+                    _ => rng.random_range(-3.0..3.0),
+                };
+            }
+        }
+        state
+    }
+
+    /// [`lanes_zyyxyx`] against [`lanes_general`] bit for bit (both sine and cosine paths, the
+    /// AVX and baseline builds through the dispatch), where the unrolled kernel applies; where it
+    /// does not (general joints, other axes), the dispatch takes the general kernel.
+    fn assert_unrolled_is_general(model: &DynamicsModel) {
+        let n = model.dof();
+        let unrolled = principal_axes_code(model) == Some(ZYYXYX_AXES);
+        let mut lanes = model.new_lane_data();
+        let mut rng = SmallRng::seed_from_u64(7);
+        let bits = |v: &[LaneValues]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        for round in 0..400 {
+            let state = random_states(&mut rng, n, round);
+            let (q, rest) = state.split_at(n);
+            let (qd, qdd) = rest.split_at(n);
+            let (mut want, mut want_libm) = (vec![[0.0; LANES]; n], vec![[0.0; LANES]; n]);
+            lanes_general::<true>(model, &mut lanes, q, qd, qdd, &mut want);
+            lanes_general::<false>(model, &mut lanes, q, qd, qdd, &mut want_libm);
+            let mut got = vec![[0.0; LANES]; n];
+            rnea_lanes(model, &mut lanes, q, qd, qdd, &mut got).unwrap();
+            assert_eq!(bits(&got), bits(&want), "dispatch at q {q:?} qd {qd:?} qdd {qdd:?}");
+            let mut got_portable = vec![[0.0; LANES]; n];
+            lanes_portable(model, &mut lanes, q, qd, qdd, &mut got_portable);
+            assert_eq!(bits(&got_portable), bits(&want), "portable at q {q:?}");
+            if unrolled {
+                let (mut got, mut got_libm) = (vec![[0.0; LANES]; n], vec![[0.0; LANES]; n]);
+                lanes_zyyxyx::<true>(model, q, qd, qdd, &mut got);
+                lanes_zyyxyx::<false>(model, q, qd, qdd, &mut got_libm);
+                assert_eq!(bits(&got), bits(&want), "at q {q:?} qd {qd:?} qdd {qdd:?}");
+                assert_eq!(bits(&got_libm), bits(&want_libm), "libm at q {q:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_unrolled_six_joint_kernel_gives_the_general_kernels_bits() {
+        let model = DynamicsModel::new(&bundled(), Some(&Tool::bundled_default()));
+        assert_eq!(principal_axes_code(&model), Some(ZYYXYX_AXES));
+        assert_unrolled_is_general(&model);
+        let mut tilted = model.clone();
+        tilted.gravity_in_base = Vector3::new(1.5, -2.0, 9.5);
+        assert_unrolled_is_general(&tilted);
+        let mut full_inertia = model.clone();
+        full_inertia.bodies.iter_mut().for_each(|b| {
+            b.inertia_com[(0, 1)] = 0.01;
+            b.inertia_com[(1, 0)] = 0.01;
+            b.diagonal = false;
+        });
+        assert_unrolled_is_general(&full_inertia);
+        let irb2400 = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../robots/irb2400/irb2400.urdf");
+        let irb2400 = DynamicsModel::new(&load_urdf(&irb2400, &UrdfOptions::default()).unwrap(), None);
+        assert_eq!(principal_axes_code(&irb2400), Some(ZYYXYX_AXES));
+        assert_unrolled_is_general(&irb2400);
+        // Not unrolled: general joints, and principal joints in another order.
+        let mixed = DynamicsModel::new(&mixed(), Some(&Tool::bundled_default()));
+        assert_eq!(principal_axes_code(&mixed), None);
+        assert_unrolled_is_general(&mixed);
+        let mut other_axes = bundled();
+        other_axes.joints[3].axis = Axis::from_unit(Vector3::new(0.0, 0.0, 1.0));
+        let other_axes = DynamicsModel::new(&other_axes, None);
+        assert!(principal_axes_code(&other_axes).is_some_and(|c| c != ZYYXYX_AXES));
+        assert_unrolled_is_general(&other_axes);
     }
 
     #[test]
