@@ -95,10 +95,11 @@ pub trait RowEncoder: Send + Sync {
 const ENCODE_ROWS_PER_TASK: usize = 256;
 
 /// A chunk's results in candidate order (`None` for candidates skipped after a stop) and, with
-/// an encoder, the bytes of every row: row `k`'s are `encoded[ends[k - 1]..ends[k]]`.
+/// an encoder, the bytes of every row: row `k`'s are `encoded[ends[k - 1]..ends[k]]`, or why the
+/// encoder's ends do not say that.
 struct ChunkResults {
     timed: Vec<Option<Timed>>,
-    encoded: Option<(Vec<u8>, Vec<usize>)>,
+    encoded: Option<Result<(Vec<u8>, Vec<usize>), String>>,
 }
 
 impl ChunkResults {
@@ -119,12 +120,22 @@ impl ChunkResults {
                 .collect();
             let mut bytes = Vec::with_capacity(batches.iter().map(|(b, _)| b.len()).sum());
             let mut ends = Vec::with_capacity(timed.len());
-            for (batch, batch_ends) in batches {
+            for ((batch, batch_ends), rows) in batches.iter().zip(timed.chunks(ENCODE_ROWS_PER_TASK)) {
+                // A sink's encoder that breaks its contract is an error, not rows paired with
+                // other rows' bytes.
+                let rising = batch_ends.windows(2).all(|w| w[0] <= w[1]);
+                if batch_ends.len() != rows.len() || !rising || batch_ends.last().is_some_and(|&e| e > batch.len()) {
+                    return Err(format!(
+                        "the sink's row encoder gave {} row ends, not one rising end per row, for {} rows",
+                        batch_ends.len(),
+                        rows.len()
+                    ));
+                }
                 let offset = bytes.len();
                 ends.extend(batch_ends.iter().map(|end| offset + end));
-                bytes.extend_from_slice(&batch);
+                bytes.extend_from_slice(batch);
             }
-            (bytes, ends)
+            Ok((bytes, ends))
         });
         ChunkResults { timed, encoded }
     }
@@ -567,9 +578,15 @@ fn deliver_chunk(
     chunk_end: u64,
     checkpoint: bool,
 ) -> Result<(), ScanError> {
+    let encoded_rows = match &results.encoded {
+        None => None,
+        Some(Ok((bytes, ends))) => Some((bytes, ends)),
+        Some(Err(why)) => return Err(ScanError::Internal(why.clone())),
+    };
     let mut row_start = 0;
     for (k, t) in results.timed.into_iter().enumerate() {
-        let encoded = results.encoded.as_ref().map(|(bytes, ends)| {
+        // Checked in `ChunkResults::encode`: one rising end per row, within the bytes.
+        let encoded = encoded_rows.map(|(bytes, ends)| {
             let row = &bytes[row_start..ends[k]];
             row_start = ends[k];
             row
@@ -879,6 +896,42 @@ mod tests {
         )
         .unwrap();
         sink.0
+    }
+
+    /// Leaves out the end of every tenth row: a broken encoder.
+    struct ShortEncoder;
+
+    impl RowEncoder for ShortEncoder {
+        fn encode(&self, rows: &mut dyn Iterator<Item = Option<&ScanRow>>, out: &mut Vec<u8>, ends: &mut Vec<usize>) {
+            for (k, _) in rows.enumerate() {
+                out.push(b'x');
+                if k % 10 != 9 {
+                    ends.push(out.len());
+                }
+            }
+        }
+    }
+
+    /// An encoder that breaks its contract stops the chunk with an internal error before any
+    /// row reaches the sink with another row's bytes.
+    #[test]
+    fn a_broken_encoder_is_an_error_not_mispaired_rows() {
+        let mut sink = Handed::default();
+        let got = deliver_chunk(
+            ChunkResults::encode(chunk(), Some(&ShortEncoder)),
+            &mut sink,
+            &mut ScanStats::default(),
+            &mut [Extremes::default()],
+            &mut 0,
+            &mut 0,
+            0,
+            false,
+        );
+        match got {
+            Err(ScanError::Internal(why)) => assert!(why.contains("row encoder"), "{why}"),
+            other => panic!("{other:?}"),
+        }
+        assert!(sink.0.is_empty());
     }
 
     /// Rows encoded in batches in the pool reach the sink in candidate order, each with its own
