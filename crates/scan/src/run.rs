@@ -99,8 +99,11 @@ const ENCODE_ROWS_PER_TASK: usize = 256;
 /// encoder's ends do not say that.
 struct ChunkResults {
     timed: Vec<Option<Timed>>,
-    encoded: Option<Result<(Vec<u8>, Vec<usize>), String>>,
+    encoded: Option<Result<EncodedRows, String>>,
 }
+
+/// The bytes of a chunk's rows and each row's end in them.
+type EncodedRows = (Vec<u8>, Vec<usize>);
 
 impl ChunkResults {
     /// Evaluated rows, encoded in batches in the pool.
