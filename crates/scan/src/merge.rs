@@ -6,9 +6,10 @@
 //! merge of the shards' files (their feasible rows by energy, ties by candidate index; then their
 //! rejected rows by candidate index), holding one row per shard in memory; `heatmap.csv` is
 //! derived from the merged feasible rows; the best and worst traces, and the best's RAPID module
-//! (`rapid/best_<speed>.mod`), are copied from the shard that holds each; `summary.json` is a shard's with the counts summed, best and worst chosen across
-//! shards, and the timings combined. Everything but the timings (and the thread count) equals the
-//! single-machine summary; `shards` lists each shard's wall and CPU time.
+//! (`rapid/best_<speed>.mod`), are copied from the shard that holds each; `summary.json` is a
+//! shard's with the counts summed, best and worst chosen across shards, and the timings combined.
+//! Everything but the timings (and the thread count) equals the single-machine summary; `shards`
+//! lists each shard's wall and CPU time.
 //!
 //! The uncertainty study needs the ranking of the whole scan: shards refuse `--uncertainty`
 //! (see [`crate::config::ScanConfig::validate`]); run the study on one machine.
