@@ -207,14 +207,15 @@ fn merge_refuses_missing_duplicate_foreign_and_corrupt_shards() {
     let last_row = rows.trim_end_matches('\n').rfind('\n').unwrap() + 1;
     std::fs::write(&table, &rows[..last_row]).unwrap();
     refused(&merge(&out, &shards), &["s1/placements.csv", "fewer rows"]);
-    // The best's RAPID module gone from every shard (a shard of an older version wrote none).
+    // The bests' RAPID modules gone from every shard (a shard of an older version wrote none):
+    // refused before the merge, not after it.
     std::fs::write(&table, &rows).unwrap();
     for dir in &shards {
         std::fs::remove_dir_all(dir.join("rapid")).unwrap();
     }
     refused(
         &merge(&out, &shards),
-        &["rapid/best_", ".mod", "cannot be copied", "rerun this shard"],
+        &["rapid/best_", ".mod", "is missing", "rerun this shard"],
     );
 }
 

@@ -164,6 +164,22 @@ fn check_shards(dirs: &[PathBuf]) -> Result<Vec<ShardDir>, ScanError> {
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
             .ok_or_else(|| bad(&summary_path, "is missing or not valid JSON", FIX_RERUN))?;
+        // Before the long merge: the module of each speed's best, which merge copies from the
+        // shard that holds the best of the whole scan.
+        for speed in summary["per_speed"].as_array().into_iter().flatten() {
+            if let (true, Some(label)) = (speed["best"].is_object(), speed["speed"].as_str()) {
+                let module = dir
+                    .join(crate::rapid::RAPID_DIR)
+                    .join(crate::rapid::best_module_file(label));
+                if !module.is_file() {
+                    return Err(bad(
+                        &module,
+                        "is missing (a shard written before merge kept the modules, 2026-12-13, has none)",
+                        FIX_RERUN,
+                    ));
+                }
+            }
+        }
         by_index.insert(
             m.shard.index,
             ShardDir {
@@ -599,6 +615,9 @@ fn merge_summary(shards: &[ShardDir], summary: &mut Value, dir: &OutputDir) -> R
         0.0
     });
 
+    // A single run makes `rapid/` also when no speed has a module.
+    let folder = dir.file(crate::rapid::RAPID_DIR);
+    std::fs::create_dir_all(&folder).map_err(|e| ScanError::io(&folder, e))?;
     // Per speed: best = least (energy, index), worst = most (energy, index), as one scan ranks.
     let n_speeds = summary["per_speed"].as_array().map_or(0, |a| a.len());
     for si in 0..n_speeds {
@@ -639,8 +658,6 @@ fn merge_summary(shards: &[ShardDir], summary: &mut Value, dir: &OutputDir) -> R
         // The module of a speed's best, which the shard wrote from the same re-simulation as a
         // single run's.
         if let Some(speed) = bp["speed"].as_str() {
-            let folder = dir.file(crate::rapid::RAPID_DIR);
-            std::fs::create_dir_all(&folder).map_err(|e| ScanError::io(&folder, e))?;
             let module = format!("{}/{}", crate::rapid::RAPID_DIR, crate::rapid::best_module_file(speed));
             copy_from_shard(bs, &module, dir)?;
         }

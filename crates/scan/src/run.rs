@@ -58,8 +58,8 @@ pub trait RowSink {
     /// One evaluated candidate (feasible or rejected after the capsule).
     fn row(&mut self, row: &ScanRow) -> Result<(), ScanError>;
     /// The encoder of this sink's rows, asked once before the first chunk (after
-    /// [`RowSink::begin`]); `None` (the default) when the sink takes its rows through
-    /// [`RowSink::row`] only.
+    /// [`RowSink::begin`], or without it when the scan resumes); `None` (the default) when the
+    /// sink takes its rows through [`RowSink::row`] only.
     fn row_encoder(&self) -> Option<std::sync::Arc<dyn RowEncoder>> {
         None
     }
@@ -126,12 +126,22 @@ impl ChunkResults {
             for ((batch, batch_ends), rows) in batches.iter().zip(timed.chunks(ENCODE_ROWS_PER_TASK)) {
                 // A sink's encoder that breaks its contract is an error, not rows paired with
                 // other rows' bytes.
-                let rising = batch_ends.windows(2).all(|w| w[0] <= w[1]);
-                if batch_ends.len() != rows.len() || !rising || batch_ends.last().is_some_and(|&e| e > batch.len()) {
+                let broken = if batch_ends.len() != rows.len() {
+                    Some(format!("{} row ends for {} rows", batch_ends.len(), rows.len()))
+                } else if !batch_ends.windows(2).all(|w| w[0] <= w[1]) {
+                    Some("row ends that fall".to_string())
+                } else if batch_ends.last().copied().unwrap_or(0) != batch.len() {
+                    Some(format!(
+                        "{} bytes but a last row end at {}",
+                        batch.len(),
+                        batch_ends.last().copied().unwrap_or(0)
+                    ))
+                } else {
+                    None
+                };
+                if let Some(broken) = broken {
                     return Err(format!(
-                        "the sink's row encoder gave {} row ends, not one rising end per row, for {} rows",
-                        batch_ends.len(),
-                        rows.len()
+                        "the sink's row encoder broke its contract (one rising end per row, the last at the end of its bytes): {broken}"
                     ));
                 }
                 let offset = bytes.len();
@@ -901,16 +911,29 @@ mod tests {
         sink.0
     }
 
-    /// Leaves out the end of every tenth row: a broken encoder.
-    struct ShortEncoder;
+    /// One way of breaking the encoder's contract.
+    #[derive(Clone, Copy, Debug)]
+    enum Broken {
+        /// The end of every tenth row left out.
+        MissingEnds,
+        /// Ends that fall back.
+        FallingEnds,
+        /// Bytes after the last row's end.
+        TrailingBytes,
+    }
 
-    impl RowEncoder for ShortEncoder {
+    impl RowEncoder for Broken {
         fn encode(&self, rows: &mut dyn Iterator<Item = Option<&ScanRow>>, out: &mut Vec<u8>, ends: &mut Vec<usize>) {
             for (k, _) in rows.enumerate() {
                 out.push(b'x');
-                if k % 10 != 9 {
-                    ends.push(out.len());
+                match self {
+                    Broken::MissingEnds if k % 10 == 9 => {}
+                    Broken::FallingEnds if k == 5 => ends.push(0),
+                    _ => ends.push(out.len()),
                 }
+            }
+            if let Broken::TrailingBytes = self {
+                out.push(b'!');
             }
         }
     }
@@ -919,22 +942,24 @@ mod tests {
     /// row reaches the sink with another row's bytes.
     #[test]
     fn a_broken_encoder_is_an_error_not_mispaired_rows() {
-        let mut sink = Handed::default();
-        let got = deliver_chunk(
-            ChunkResults::encode(chunk(), Some(&ShortEncoder)),
-            &mut sink,
-            &mut ScanStats::default(),
-            &mut [Extremes::default()],
-            &mut 0,
-            &mut 0,
-            0,
-            false,
-        );
-        match got {
-            Err(ScanError::Internal(why)) => assert!(why.contains("row encoder"), "{why}"),
-            other => panic!("{other:?}"),
+        for broken in [Broken::MissingEnds, Broken::FallingEnds, Broken::TrailingBytes] {
+            let mut sink = Handed::default();
+            let got = deliver_chunk(
+                ChunkResults::encode(chunk(), Some(&broken)),
+                &mut sink,
+                &mut ScanStats::default(),
+                &mut [Extremes::default()],
+                &mut 0,
+                &mut 0,
+                0,
+                false,
+            );
+            match got {
+                Err(ScanError::Internal(why)) => assert!(why.contains("row encoder broke its contract"), "{why}"),
+                other => panic!("{broken:?}: {other:?}"),
+            }
+            assert!(sink.0.is_empty(), "{broken:?}");
         }
-        assert!(sink.0.is_empty());
     }
 
     /// Rows encoded in batches in the pool reach the sink in candidate order, each with its own
