@@ -39,16 +39,6 @@ fn spawn_scan(out: &Path, extra: &[&str]) -> Child {
         .expect("binary runs")
 }
 
-/// Names in `dir` (sorted), dot files included.
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 /// Every file under `dir` with its bytes, by relative path.
 fn contents(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     fn walk(root: &Path, dir: &Path, out: &mut Vec<(PathBuf, Vec<u8>)>) {

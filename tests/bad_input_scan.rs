@@ -25,15 +25,6 @@ fn assert_one_error(o: &Output, needles: &[&str]) {
     }
 }
 
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 /// Every file of an output folder with its bytes, the files of its subfolders (rapid/) included.
 fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
     names(dir)

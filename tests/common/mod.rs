@@ -78,3 +78,13 @@ pub fn page_data(page: &Path) -> serde_json::Value {
     let end = start + html[start..].find("</script>").unwrap();
     serde_json::from_str(&html[start..end].replace("<\\/", "</")).unwrap()
 }
+
+/// Names in `dir` (sorted), dot files included.
+pub fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
