@@ -207,6 +207,25 @@ fn merge_refuses_missing_duplicate_foreign_and_corrupt_shards() {
     let last_row = rows.trim_end_matches('\n').rfind('\n').unwrap() + 1;
     std::fs::write(&table, &rows[..last_row]).unwrap();
     refused(&merge(&out, &shards), &["s1/placements.csv", "fewer rows"]);
+    // A FIFO where a shard's best trace was: refused, not a copy that waits for a writer.
+    std::fs::write(&table, &rows).unwrap();
+    let trace = |dir: &PathBuf| dir.join("best_trace_v500.csv");
+    // (A shard without a feasible placement at v500 has no trace.)
+    let traces: Vec<(&PathBuf, Vec<u8>)> = shards
+        .iter()
+        .filter_map(|d| std::fs::read(trace(d)).ok().map(|bytes| (d, bytes)))
+        .collect();
+    assert!(!traces.is_empty());
+    for (dir, _) in &traces {
+        std::fs::remove_file(trace(dir)).unwrap();
+        let made = std::process::Command::new("mkfifo").arg(trace(dir)).status().unwrap();
+        assert!(made.success());
+    }
+    refused(&merge(&out, &shards), &["best_trace_v500.csv", "is not a regular file"]);
+    for (dir, bytes) in &traces {
+        std::fs::remove_file(trace(dir)).unwrap();
+        std::fs::write(trace(dir), bytes).unwrap();
+    }
     // The bests' RAPID modules gone from every shard (a shard of an older version wrote none):
     // refused before the merge, not after it.
     std::fs::write(&table, &rows).unwrap();

@@ -668,6 +668,10 @@ fn merge_summary(shards: &[ShardDir], summary: &mut Value, dir: &OutputDir) -> R
 /// Copies the file `name` (a path relative to the folder) of shard `s` into the merged folder.
 fn copy_from_shard(s: &ShardDir, name: &str, dir: &OutputDir) -> Result<(), ScanError> {
     let from = s.dir.join(name);
+    // A FIFO or device in a shard's folder would block the copy or never end it.
+    if !from.is_file() {
+        return Err(bad(&from, "is not a regular file", FIX_RERUN));
+    }
     std::fs::copy(&from, dir.file(name))
         .map(|_| ())
         .map_err(|e| bad(&from, format!("cannot be copied: {e}"), FIX_RERUN))
